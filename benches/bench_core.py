@@ -66,21 +66,38 @@ def numpy_plan(depth_raw: np.ndarray, step_m: float = 0.001, full_frame: bool = 
     return poses
 
 
+def simd_level() -> str:
+    """The widest vector kernel the core's run-time detection will pick on this CPU (Linux)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((line.split() for line in f if line.startswith("flags")), [])
+    except OSError:
+        return "unknown"
+    return next((k for k in ("avx512f", "avx2") if k in flags), "scalar")
+
+
 def main() -> None:
-    print(f"backstroke {backstroke.__version__}; numpy {np.__version__}")
+    print(
+        f"backstroke {backstroke.__version__}; numpy {np.__version__}; CPU kernel: {simd_level()}"
+    )
     pts = backstroke.deproject(DEPTH, K)
     out_bytes = np.empty_like(pts)
+    depth_m = (DEPTH * np.float32(K.depth_scale)).astype(np.float32)  # raw 0 stays 0: a hole
+    np.testing.assert_array_equal(backstroke.deproject(depth_m, K), pts)
     t_bs = per_call_s(lambda: backstroke.deproject(DEPTH, K))
+    t_bs_m = per_call_s(lambda: backstroke.deproject(depth_m, K))
     t_np = per_call_s(lambda: numpy_deproject(DEPTH))
     t_copy = per_call_s(lambda: np.copyto(out_bytes, pts))
     t_copy_new = per_call_s(lambda: pts.copy())
     print(f"\n1. back-projection of an {K.width}x{K.height} frame ({pts.nbytes / 1e6:.1f} MB out)")
     print(f"   backstroke.deproject        {fmt_s(t_bs)}")
+    print(f"   ... from float32 metres     {fmt_s(t_bs_m)}")
     print(f"   numpy (vectorised)          {fmt_s(t_np)}")
     print(f"   memory copy, into a buffer  {fmt_s(t_copy)}")
     print(f"   memory copy, new array      {fmt_s(t_copy_new)}")
     print(f"   ratio backstroke / new-array copy: {t_bs / t_copy_new:.2f}x  (target <= 2x)")
     print(f"   ratio backstroke / buffer copy:    {t_bs / t_copy:.2f}x")
+    print(f"   ratio from metres / new-array copy: {t_bs_m / t_copy_new:.2f}x")
     print(f"   speed-up over numpy:               {t_np / t_bs:.1f}x")
 
     plan = backstroke.plan_stroke(DEPTH, K, START, END)

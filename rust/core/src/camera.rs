@@ -9,6 +9,9 @@ use ndarray::{Array3, ArrayView2};
 
 use crate::error::{positive, Error, Result};
 
+mod rows;
+use rows::{DepthSample, Kernel, RowSpec};
+
 /// Pinhole intrinsics of a rectified depth stream, with pyrealsense2's field names.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intrinsics {
@@ -202,8 +205,8 @@ impl DepthView<'_> {
             }
             DepthView::Metres(d) => d[(row, col)] as f64,
         };
-        // NaN fails both comparisons and so is a hole too.
-        range.accepts(z).then_some(z)
+        // 0 is "no depth" even when min_m is 0; NaN fails every comparison and so is a hole too.
+        (z > 0.0 && range.accepts(z)).then_some(z)
     }
 }
 
@@ -237,7 +240,9 @@ pub fn deproject_frame_into(
     out: &mut [std::mem::MaybeUninit<f32>],
 ) -> Result<()> {
     intrinsics.check_frame("depth", &depth.shape())?;
-    depth.validate()?;
+    if let DepthView::Raw { depth_scale, .. } = depth {
+        positive("depth_scale", depth_scale)?;
+    }
     let range = range.validated()?;
     let (h, w) = (intrinsics.height, intrinsics.width);
     if out.len() != h * w * 3 {
@@ -247,57 +252,60 @@ pub fn deproject_frame_into(
             got: format!("{}", out.len()),
         });
     }
-    // Per-column and per-row ray slopes, so the inner loop is two multiplies per pixel.
+    // Per-column and per-row ray slopes, so each pixel is two multiplies.
     let ray_x: Vec<f32> = (0..w)
         .map(|u| ((u as f64 - intrinsics.ppx) / intrinsics.fx) as f32)
         .collect();
     let ray_y: Vec<f32> = (0..h)
         .map(|v| ((v as f64 - intrinsics.ppy) / intrinsics.fy) as f32)
         .collect();
-    let (lo, hi) = (range.min_m as f32, range.max_m as f32);
-    let rows = out.chunks_exact_mut(w * 3).zip(&ray_y);
-    match depth {
-        DepthView::Raw { data, depth_scale } => {
-            let scale = depth_scale as f32;
-            // Raw 0 is "no depth": it fails the range test as NaN.
-            let to_m = |r: u16| if r == 0 { f32::NAN } else { r as f32 * scale };
-            for ((dst, &ry), row) in rows.zip(data.rows()) {
-                match row.to_slice() {
-                    Some(row) => write_row(dst, row, to_m, &ray_x, ry, lo, hi),
-                    None => write_row(dst, &row.to_vec(), to_m, &ray_x, ry, lo, hi),
-                }
-            }
-        }
-        DepthView::Metres(data) => {
-            for ((dst, &ry), row) in rows.zip(data.rows()) {
-                match row.to_slice() {
-                    Some(row) => write_row(dst, row, |z| z, &ray_x, ry, lo, hi),
-                    None => write_row(dst, &row.to_vec(), |z| z, &ray_x, ry, lo, hi),
-                }
-            }
-        }
+    let spec = RowSpec {
+        ray_x: &ray_x,
+        ray_y: 0.0,
+        scale: 1.0,
+        // The smallest positive float: "z >= lo" then also means "z > 0", so 0 is a hole.
+        lo_m: (range.min_m as f32).max(f32::from_bits(1)),
+        hi_m: range.max_m as f32,
+    };
+    let kernel = Kernel::detect();
+    let infinite = match depth {
+        DepthView::Raw { data, depth_scale } => write_rows(
+            kernel,
+            out,
+            data,
+            &ray_y,
+            RowSpec {
+                scale: depth_scale as f32,
+                ..spec
+            },
+        ),
+        DepthView::Metres(data) => write_rows(kernel, out, data, &ray_y, spec),
+    };
+    if infinite {
+        // Only now look for where: the validation pass costs as much as the back-projection.
+        depth.validate()?;
     }
     Ok(())
 }
 
-#[inline(always)]
-fn write_row<T: Copy>(
-    dst: &mut [std::mem::MaybeUninit<f32>],
-    row: &[T],
-    to_m: impl Fn(T) -> f32,
-    ray_x: &[f32],
-    ray_y: f32,
-    lo: f32,
-    hi: f32,
-) {
-    for ((&d, &rx), px) in row.iter().zip(ray_x).zip(dst.chunks_exact_mut(3)) {
-        let z = to_m(d);
-        // Branch-free: an invalid depth becomes NaN, and NaN propagates to x and y.
-        let z = if z >= lo && z <= hi { z } else { f32::NAN };
-        px[0].write(rx * z);
-        px[1].write(ray_y * z);
-        px[2].write(z);
+/// Every row of `data` into `out`; whether any depth was infinite.
+fn write_rows<T: DepthSample>(
+    kernel: Kernel,
+    out: &mut [std::mem::MaybeUninit<f32>],
+    data: ArrayView2<'_, T>,
+    ray_y: &[f32],
+    spec: RowSpec,
+) -> bool {
+    let mut infinite = false;
+    let rows = out.chunks_exact_mut(3 * spec.ray_x.len()).zip(ray_y);
+    for ((dst, &ray_y), row) in rows.zip(data.rows()) {
+        let spec = RowSpec { ray_y, ..spec };
+        infinite |= match row.to_slice() {
+            Some(row) => kernel.write_row(dst, row, &spec),
+            None => kernel.write_row(dst, &row.to_vec(), &spec),
+        };
     }
+    infinite
 }
 
 #[cfg(test)]
@@ -340,7 +348,7 @@ mod tests {
     }
 
     #[test]
-    fn a_full_frame_split_across_cores_equals_pixelwise_deprojection() {
+    fn a_full_frame_equals_pixelwise_deprojection() {
         let k = d435();
         let raw = Array2::<u16>::from_shape_fn((480, 848), |(v, u)| ((u * 3 + v * 7) % 900) as u16);
         let view = DepthView::Raw {
@@ -368,6 +376,14 @@ mod tests {
         d[(0, 1)] = f32::NAN;
         let pts = deproject_frame(DepthView::Metres(d.view()), &k, DepthRange::default()).unwrap();
         assert!(pts[(0, 1, 2)].is_nan());
+        // 0 m is "no depth" even when the valid range starts at 0.
+        d[(1, 1)] = 0.0;
+        let from_zero = DepthRange {
+            min_m: 0.0,
+            max_m: 1.0,
+        };
+        let pts = deproject_frame(DepthView::Metres(d.view()), &k, from_zero).unwrap();
+        assert!(pts[(1, 1, 2)].is_nan() && pts[(0, 0, 2)] == 0.5);
         d[(1, 0)] = f32::INFINITY;
         let err = deproject_frame(DepthView::Metres(d.view()), &k, DepthRange::default());
         assert!(matches!(err, Err(Error::NonFinite { row: 1, col: 0, .. })));

@@ -95,6 +95,10 @@ pub fn extract_profile(
     // Unit vector across the segment, in pixels.
     let across = [-dv / len, du / len];
     let (w, h) = (intrinsics.width as i64, intrinsics.height as i64);
+    let blend = Blend {
+        spread_per_z2: BLEND_INCIDENCE_TAN * (1.0 / intrinsics.fx + 1.0 / intrinsics.fy),
+        range,
+    };
     let mut profile = Profile {
         points_camera: Vec::with_capacity(steps + 1),
         pixels: Vec::with_capacity(steps + 1),
@@ -109,7 +113,7 @@ pub fn extract_profile(
         for j in -(band_px as i64)..=(band_px as i64) {
             let u = cu + j as f64 * across[0];
             let v = cv + j as f64 * across[1];
-            let Some((z, su, sv)) = sample_depth(depth, u, v, w, h, &range) else {
+            let Some((z, su, sv)) = sample_depth(depth, u, v, w, h, &blend) else {
                 continue;
             };
             if let Some(keep) = keep {
@@ -137,9 +141,25 @@ pub fn extract_profile(
 /// wider spread is an edge between surfaces, where blending would invent a flying pixel.
 const BLEND_SPREAD_M: f64 = 0.02;
 
+/// tan 80°: a surface seen this obliquely spreads the depth across one pixel by
+/// `z² · tan / f`, and is still one surface. Coarse or far views need this on top of
+/// [`BLEND_SPREAD_M`]; at a D435's resolution it only matters beyond about 0.85 m.
+const BLEND_INCIDENCE_TAN: f64 = 5.67;
+
+/// When the pixels around a sample count as one surface.
+struct Blend {
+    /// Spread allowed per z² (1/m): `tan(incidence) · (1/fx + 1/fy)`, across a pixel cell.
+    spread_per_z2: f64,
+    /// Depths that count at all.
+    range: DepthRange,
+}
+
 /// Depth (metres) at the fractional pixel `(u, v)`: blended bilinearly from the pixels around
 /// it when all are valid and on one surface, else the nearest pixel's. Also returns the pixel
 /// the depth belongs to.
+///
+/// The blend is of inverse depth: on a plane 1/z is affine in the pixel coordinates, so the
+/// blend is exact there (blending z itself bows the profile of a slanted surface).
 #[inline]
 fn sample_depth(
     depth: &DepthView<'_>,
@@ -147,8 +167,9 @@ fn sample_depth(
     v: f64,
     w: i64,
     h: i64,
-    range: &DepthRange,
+    blend: &Blend,
 ) -> Option<(f64, f64, f64)> {
+    let range = &blend.range;
     let (u0, v0) = (u.floor(), v.floor());
     let (fu, fv) = (u - u0, v - v0);
     let (iu, iv) = (u0 as i64, v0 as i64);
@@ -172,7 +193,7 @@ fn sample_depth(
         };
         match z {
             Some(z) => {
-                acc += weight * z;
+                acc += weight / z;
                 lo = lo.min(z);
                 hi = hi.max(z);
             }
@@ -182,8 +203,8 @@ fn sample_depth(
             }
         }
     }
-    if blended && hi - lo <= BLEND_SPREAD_M {
-        return Some((acc, u, v));
+    if blended && hi - lo <= BLEND_SPREAD_M.max(blend.spread_per_z2 * lo * lo) {
+        return Some((1.0 / acc, u, v));
     }
     let (nu, nv) = (u.round() as i64, v.round() as i64);
     if nu < 0 || nv < 0 || nu >= w || nv >= h {
