@@ -10,14 +10,21 @@ time and process CPU time (CPU time is the fairer figure on a loaded machine).
 
 from __future__ import annotations
 
-import argparse
-import time
-from collections.abc import Callable
+import os
 
-import numpy as np
-import ur_analytic_ik
+# numpy's and scipy's OpenBLAS pools (yourdfpy pulls in scipy) spin on the second core after
+# every BLAS call, which slows whatever else runs there, both libraries' calls alike. One BLAS
+# thread keeps the two cores for the code under test. Set before numpy is imported.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import backstroke
+import argparse  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+import numpy as np  # noqa: E402
+import ur_analytic_ik  # noqa: E402
+
+import backstroke  # noqa: E402
 
 
 def smooth_trajectory(n: int, seed: int = 0) -> np.ndarray:

@@ -31,8 +31,10 @@ from backstroke.sim.timing import SPEEDS_MPS
 
 def _pct(x: list[float]) -> str:
     a = np.asarray(x) * 1000
-    return (f"p50 {np.percentile(a, 50):.3f} ms  p99 {np.percentile(a, 99):.3f} ms  "
-            f"max {a.max():.3f} ms  (n = {a.size})")
+    return (
+        f"p50 {np.percentile(a, 50):.3f} ms  p99 {np.percentile(a, 99):.3f} ms  "
+        f"max {a.max():.3f} ms  (n = {a.size})"
+    )
 
 
 _STATE = ("trajectory", "_t0_begin", "_p_begin", "_pd", "_pdd", "_arc0", "_good")
@@ -66,10 +68,12 @@ def main() -> None:
     rtf_r = sim_s / replan.result.wall_time_s
     rtf_s = float(static.result.log.t_s[-1]) / static.result.wall_time_s
     print(f"session, slow, {args.strokes} strokes, 30 Hz camera: {sim_s:.1f} s simulated")
-    print(f"  real-time factor: replanning {rtf_r:.2f}×, static plan {rtf_s:.2f}× "
-          f"(ratio {rtf_s / rtf_r:.1f}); camera {replan.camera_s:.1f} s wall for "
-          f"{len(replan.frames)} frames "
-          f"({replan.camera_s / len(replan.frames) * 1000:.1f} ms/frame)")
+    print(
+        f"  real-time factor: replanning {rtf_r:.2f}×, static plan {rtf_s:.2f}× "
+        f"(ratio {rtf_s / rtf_r:.1f}); camera {replan.camera_s:.1f} s wall for "
+        f"{len(replan.frames)} frames "
+        f"({replan.camera_s / len(replan.frames) * 1000:.1f} ms/frame)"
+    )
     print(f"  update() inside the loop: {_pct(replan.replanner.latencies_s)}")
 
     rp = replan.replanner
@@ -86,15 +90,26 @@ def main() -> None:
     for depth, _, _, _ in recorded[: len(recorded) // 2]:
         t0 = time.perf_counter()
         try:  # lenient: the arm hides much of the line, which is why the replanner exists
-            plan_stroke(depth, rp.intrinsics, rp.start_px, rp.end_px, band_px=2,  # type: ignore[arg-type]
-                        T_robot_camera=rp.T_robot_camera, press_depth_m=0.005, min_points=5,
-                        max_gap_m=10.0, max_extrapolation_m=10.0)
+            plan_stroke(
+                depth,
+                rp.intrinsics,
+                rp.start_px,
+                rp.end_px,
+                band_px=2,  # type: ignore[arg-type]
+                T_robot_camera=rp.T_robot_camera,
+                press_depth_m=0.005,
+                min_points=5,
+                max_gap_m=10.0,
+                max_extrapolation_m=10.0,
+            )
         except FitError:
             continue
         bare.append(time.perf_counter() - t0)
     print(f"replay through Replanner.update, {args.repeat} × {len(recorded)} frames: {_pct(lat)}")
-    print(f"  one bare plan_stroke (no filter, no IK, no splice): {_pct(bare)}; "
-          f"update / plan_stroke at p50: {np.median(lat) / np.median(bare):.1f}×")
+    print(
+        f"  one bare plan_stroke (no filter, no IK, no splice): {_pct(bare)}; "
+        f"update / plan_stroke at p50: {np.median(lat) / np.median(bare):.1f}×"
+    )
 
 
 if __name__ == "__main__":

@@ -28,6 +28,9 @@ __all__ = [
 #: What librealsense writes (ROS 2 ``.db3`` in 2.56 and later) or reads (ROS 1 ``.bag``).
 RECORDING_SUFFIXES = (".db3", ".bag")
 
+# Timeouts more to wait for a recording's next frame while its player still runs.
+_PLAYBACK_EXTRA_WAITS = 5
+
 
 def is_recording(path: str | Path) -> bool:
     """Whether ``path`` names a RealSense recording: a ``.db3``/``.bag`` file, or a ROS 2 bag
@@ -136,8 +139,9 @@ class RealSenseSource:
         except RuntimeError as e:
             raise InputError(f"cannot start {description}: {e}") from None
         device = profile.get_device()
-        if playback:
-            device.as_playback().set_real_time(False)
+        self._player = device.as_playback() if playback else None
+        if self._player is not None:
+            self._player.set_real_time(False)
         self._playback = playback
         self._timeout_ms = int(timeout_s * 1000)
         self._depth_scale = float(device.first_depth_sensor().get_depth_scale())
@@ -229,6 +233,12 @@ class RealSenseSource:
         if not self._running:
             return None
         ok, frames = self._pipeline.try_wait_for_frames(self._timeout_ms)
+        # A slow reader (a loaded machine) is not the end of a recording: a stopped player is
+        # (waited for a few timeouts more at most, should it never report stopping).
+        for _ in range(_PLAYBACK_EXTRA_WAITS):
+            if ok or self._player is None or self._player_stopped(self._player):
+                break
+            ok, frames = self._pipeline.try_wait_for_frames(self._timeout_ms)
         if not ok:
             if self._playback:
                 return None
@@ -258,6 +268,9 @@ class RealSenseSource:
             color=color,
             color_intrinsics=color_k,
         )
+
+    def _player_stopped(self, player: Any) -> bool:
+        return bool(player.current_status() == self._rs.playback_status.stopped)
 
     def __iter__(self) -> Iterator[DepthFrame]:
         while (frame := self.read()) is not None:

@@ -4,10 +4,10 @@
 use std::hint::black_box;
 
 use backstroke_core::kinematics::{
-    solve_path, Dh, IkConfig, JointLimits, Joints, PathConfig, UrArm, UrParams,
+    pose_from_matrix, solve_path, Dh, IkConfig, JointLimits, Joints, PathConfig, UrArm, UrParams,
 };
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use nalgebra::{IsometryMatrix3, Rotation3, Translation3, Vector3};
+use nalgebra::{IsometryMatrix3, Matrix4, Rotation3, Translation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -46,6 +46,16 @@ fn stroke(arm: &UrArm) -> Vec<IsometryMatrix3<f64>> {
         .collect()
 }
 
+/// Configurations around the stroking seed, as a stroke visits them (every pose has all eight
+/// solutions); the Python benchmark's poses come from the same region.
+fn stroke_region_configs(n: usize) -> Vec<Joints> {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let amp = [0.8, 0.4, 0.5, 0.8, 0.5, 1.5];
+    (0..n)
+        .map(|_| std::array::from_fn(|j| SEED[j] + amp[j] * rng.random_range(-1.0..1.0)))
+        .collect()
+}
+
 fn bench(c: &mut Criterion) {
     let arm = ur3e();
     let qs = random_configs(1000);
@@ -71,6 +81,30 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             for (i, (p, q)) in poses.iter().zip(&qs).enumerate() {
                 black_box(arm.ik_nearest(black_box(p), i, q, &cfg).unwrap());
+            }
+        })
+    });
+    let near_qs = stroke_region_configs(1000);
+    let near_poses: Vec<_> = near_qs.iter().map(|q| arm.fk(q)).collect();
+    g.bench_function("ik all solutions x1000, stroke region", |b| {
+        b.iter(|| {
+            for (i, p) in near_poses.iter().enumerate() {
+                black_box(arm.ik_all(black_box(p), i, None).unwrap());
+            }
+        })
+    });
+    g.bench_function("ik nearest x1000, stroke region", |b| {
+        b.iter(|| {
+            for (i, (p, q)) in near_poses.iter().zip(&near_qs).enumerate() {
+                black_box(arm.ik_nearest(black_box(p), i, q, &cfg).unwrap());
+            }
+        })
+    });
+    let matrices: Vec<Matrix4<f64>> = near_poses.iter().map(|p| p.to_homogeneous()).collect();
+    g.bench_function("pose_from_matrix x1000", |b| {
+        b.iter(|| {
+            for (i, m) in matrices.iter().enumerate() {
+                black_box(pose_from_matrix(i, black_box(m)).unwrap());
             }
         })
     });

@@ -7,9 +7,10 @@ use backstroke_core::kinematics::{
 };
 use backstroke_core::{Error, Result as CoreResult};
 use nalgebra::{IsometryMatrix3, Matrix4, Vector3};
-use ndarray::{Array1, Array2, Array3, ArrayView1, ArrayView2, ArrayView3};
+use ndarray::{Array2, Array3, ArrayView1, ArrayView2, ArrayView3};
 use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArray3,
 };
 use pyo3::prelude::*;
 
@@ -215,37 +216,39 @@ impl PyUrKinematics {
         let poses = poses.as_array();
         check_poses("poses", &poses)?;
         let arm = self.arm;
-        let (q, counts) = py.detach(|| -> CoreResult<(Array3<f64>, Array1<i64>)> {
-            let n = poses.shape()[0];
-            // Per pose: MAX_SOLUTIONS × 6 joints, then the solution count.
-            let width = MAX_SOLUTIONS * 6 + 1;
-            let mut flat = vec![f64::NAN; n * width];
-            par_fill(n, width, &mut flat, |i, slot| {
-                let pose = pose_at(&poses, i)?;
-                match arm.ik_all(&pose, i, None) {
-                    Ok(sols) => {
-                        for (k, s) in sols.joints().iter().enumerate() {
-                            slot[k * 6..k * 6 + 6].copy_from_slice(s);
+        let n = poses.shape()[0];
+        // Written in place into numpy's arrays: no intermediate buffer, no copy.
+        // SAFETY: every element of `q` is written (NaN, then the solutions) before it is
+        // returned; on an error it is dropped unread.
+        let q = unsafe { PyArray3::<f64>::new(py, [n, MAX_SOLUTIONS, 6], false) };
+        let counts = PyArray1::<i64>::zeros(py, [n], false);
+        {
+            // SAFETY: both arrays are new, C-contiguous and not shared with anything yet.
+            let q_buf = unsafe { q.as_slice_mut() }.expect("a new array is contiguous");
+            let counts_buf = unsafe { counts.as_slice_mut() }.expect("a new array is contiguous");
+            py.detach(|| -> CoreResult<()> {
+                let width = MAX_SOLUTIONS * 6;
+                par_fill(n, width, q_buf, |i, slot| {
+                    slot.fill(f64::NAN);
+                    match arm.ik_all(&pose_at(&poses, i)?, i, None) {
+                        Ok(sols) => {
+                            for (k, s) in sols.joints().iter().enumerate() {
+                                slot[k * 6..k * 6 + 6].copy_from_slice(s);
+                            }
+                            Ok(())
                         }
-                        slot[width - 1] = sols.len() as f64;
-                        Ok(())
+                        Err(e) if strict => Err(e),
+                        Err(_) => Ok(()),
                     }
-                    Err(e) if strict => Err(e),
-                    Err(_) => {
-                        slot[width - 1] = 0.0;
-                        Ok(())
-                    }
+                })?;
+                // Solutions are packed first and always finite: the count is the first NaN row.
+                for (count, sols) in counts_buf.iter_mut().zip(q_buf.chunks_exact(width)) {
+                    *count = sols.chunks_exact(6).take_while(|s| !s[0].is_nan()).count() as i64;
                 }
+                Ok(())
             })?;
-            let counts = Array1::from_iter(flat.chunks_exact(width).map(|c| c[width - 1] as i64));
-            let q: Vec<f64> = flat
-                .chunks_exact(width)
-                .flat_map(|c| c[..width - 1].iter().copied())
-                .collect();
-            let q = Array3::from_shape_vec((n, MAX_SOLUTIONS, 6), q).expect("48 values a pose");
-            Ok((q, counts))
-        })?;
-        Ok((q.into_pyarray(py), counts.into_pyarray(py)))
+        }
+        Ok((q, counts))
     }
 
     /// Per pose (N, 4, 4), the solution nearest its seed ((N, 6), or (1, 6) for all) in

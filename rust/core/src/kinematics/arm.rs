@@ -67,7 +67,7 @@ pub(crate) fn fit_joint(q: f64, near: f64, lo: f64, hi: f64) -> Option<f64> {
         } else if v > hi && v <= hi + LIMIT_SLACK_RAD {
             v = hi;
         }
-        if v >= lo && v <= hi && best.map_or(true, |b| (v - near).abs() < (b - near).abs()) {
+        if v >= lo && v <= hi && best.is_none_or(|b| (v - near).abs() < (b - near).abs()) {
             best = Some(v);
         }
     }

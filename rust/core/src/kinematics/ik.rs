@@ -18,6 +18,10 @@
 //!   coincide; inside it (or on the axis) the pose is unreachable.
 //! - elbow (arm stretched or folded, `|cos q3| = 1`): the two elbow branches coincide; beyond
 //!   it the pose is out of reach.
+//! - both at once, nearly: with `|sin q5|` small, `q6` is known only to `ε/|sin q5|`, which
+//!   moves wrist 1 by `d5` times that and can push a stretched (or folded) arm just out of
+//!   reach. There `q6` is nudged to the nearest value that keeps wrist 1 in reach (below
+//!   [`NEAR_SINGULAR_SIN`]); the FK check then decides, as for every solution.
 
 use nalgebra::{IsometryMatrix3, Vector3};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -32,6 +36,10 @@ pub const MAX_SOLUTIONS: usize = 8;
 
 /// Below this `|sin q5|` the wrist is treated as singular (q6 taken from the hint).
 pub const WRIST_SINGULAR_SIN: f64 = 1e-10;
+
+/// Below this `|sin q5|` a wrist-1 point just out of reach is tried again with `q6` nudged
+/// back into reach (see the module notes).
+pub const NEAR_SINGULAR_SIN: f64 = 1e-4;
 
 /// Relative slack accepted on `|cos q3| ≤ 1` and `d4/r ≤ 1` before a pose counts as out of
 /// reach (rounding at the workspace boundary).
@@ -234,11 +242,33 @@ impl IkSolutions {
 }
 
 /// Largest difference between two poses: position (m) and rotation-matrix entries.
-#[inline]
+#[inline(always)]
 pub fn pose_error(a: &IsometryMatrix3<f64>, b: &IsometryMatrix3<f64>) -> f64 {
-    let dp = (a.translation.vector - b.translation.vector).amax();
-    let dr = (a.rotation.matrix() - b.rotation.matrix()).amax();
-    dp.max(dr)
+    let (ra, rb) = (a.rotation.matrix(), b.rotation.matrix());
+    let (pa, pb) = (&a.translation.vector, &b.translation.vector);
+    let mut worst: f64 = 0.0;
+    for k in 0..3 {
+        worst = worst.max((pa[k] - pb[k]).abs());
+    }
+    for k in 0..9 {
+        worst = worst.max((ra[k] - rb[k]).abs());
+    }
+    // max() drops a NaN operand: a NaN pose must not pass as exact.
+    if pa.iter().chain(ra.iter()).all(|v| v.is_finite()) {
+        worst
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// `Ok(q)` when its FK missed the pose by at most [`FK_CHECK_TOLERANCE`].
+#[inline]
+fn passes_check(q: Joints, error: f64) -> Result<Joints, Miss> {
+    if error <= FK_CHECK_TOLERANCE {
+        Ok(q)
+    } else {
+        Err(Miss::FkCheck { error })
+    }
 }
 
 /// `cos` of an angle known up to rounding, clamped into [−1, 1]; `None` beyond the slack.
@@ -427,6 +457,85 @@ impl UrParams {
         })
     }
 
+    /// [`Self::planar`], and near the wrist singularity, when wrist 1 is just out of reach,
+    /// again with `q6` nudged to the nearest value that brings it to the edge of the reach.
+    #[inline]
+    fn planar_in_reach(
+        &self,
+        pose: &IsometryMatrix3<f64>,
+        sh: &Shoulder,
+        w: Wrist,
+    ) -> Result<(Wrist, Planar), Miss> {
+        match self.planar(pose, sh, &w) {
+            Ok(pl) => Ok((w, pl)),
+            Err(miss) => self.planar_nudged(pose, sh, w, miss),
+        }
+    }
+
+    /// The retry of [`Self::planar_in_reach`]; `miss` is returned when it does not apply or fails.
+    #[cold]
+    #[inline(never)]
+    fn planar_nudged(
+        &self,
+        pose: &IsometryMatrix3<f64>,
+        sh: &Shoulder,
+        w: Wrist,
+        miss: Miss,
+    ) -> Result<(Wrist, Planar), Miss> {
+        let Miss::ElbowReach {
+            distance_m,
+            min_m,
+            max_m,
+        } = miss
+        else {
+            return Err(miss);
+        };
+        if w.s5.abs() >= NEAR_SINGULAR_SIN || w.s5 == 0.0 {
+            return Err(miss);
+        }
+        let edge_m = if distance_m > max_m { max_m } else { min_m };
+        let Some(q6) = self.q6_at_reach(pose, sh, edge_m, w.q6) else {
+            return Err(miss);
+        };
+        let (s6, c6) = sin_cos(q6);
+        let nudged = Wrist { q6, s6, c6, ..w };
+        self.planar(pose, sh, &nudged)
+            .map(|pl| (nudged, pl))
+            .map_err(|_| miss)
+    }
+
+    /// The `q6` nearest `near` (rad) that puts wrist 1 at `edge_m` from the shoulder. Wrist 1
+    /// is `o4 = p5 + d5·(sin q6·x6 + cos q6·y6)`; in the arm plane its squared distance from
+    /// the shoulder is `|c|² + d5² + 2·d5·(A sin q6 + B cos q6)` (z4 lies in that plane).
+    fn q6_at_reach(
+        &self,
+        pose: &IsometryMatrix3<f64>,
+        sh: &Shoulder,
+        edge_m: f64,
+        near: f64,
+    ) -> Option<f64> {
+        let dh = &self.dh;
+        let r = pose.rotation.matrix();
+        let (x6, y6) = (r.column(0), r.column(1));
+        let p5 = pose.translation.vector - dh.d6 * r.column(2);
+        let in_plane = |v: Vector3<f64>| (v.dot(&sh.x1), v.z);
+        let c = (p5.dot(&sh.x1), p5.z - dh.d1);
+        let (x6p, y6p) = (in_plane(x6.into_owned()), in_plane(y6.into_owned()));
+        let a = c.0 * x6p.0 + c.1 * x6p.1;
+        let b = c.0 * y6p.0 + c.1 * y6p.1;
+        let k = (edge_m * edge_m - c.0 * c.0 - c.1 * c.1 - dh.d5 * dh.d5) / (2.0 * dh.d5);
+        // A sin q6 + B cos q6 = R cos(q6 − φ).
+        let (radius, phi) = (a.hypot(b), atan2(a, b));
+        let ratio = clamp_unit(k / radius)?;
+        let spread = ratio.acos();
+        let candidates = [wrap_angle(phi + spread), wrap_angle(phi - spread)];
+        candidates.into_iter().min_by(|u, v| {
+            let du = wrap_angle(u - near).abs();
+            let dv = wrap_angle(v - near).abs();
+            du.total_cmp(&dv)
+        })
+    }
+
     /// The full solution of one branch from its parts, angles in (−π, π].
     #[inline]
     fn assemble(
@@ -473,7 +582,7 @@ impl UrParams {
         let q1 = self.base_angles(pose)?[branch.shoulder_second_root() as usize];
         let sh = Self::shoulder(q1);
         let w = self.wrists(pose, &sh, q6_hint)?[branch.wrist_negative() as usize];
-        let pl = self.planar(pose, &sh, &w)?;
+        let (w, pl) = self.planar_in_reach(pose, &sh, w)?;
         let q = self.assemble(&sh, &w, &pl, branch.elbow_negative())?;
         self.checked(pose, q, &CheckTrig::of(&q))
     }
@@ -553,12 +662,10 @@ impl UrParams {
         q: Joints,
         trig: &CheckTrig,
     ) -> Result<Joints, Miss> {
-        let error = pose_error(&self.fk_with(&q, trig.sc1, trig.sc5, trig.sc6), pose);
-        if error <= FK_CHECK_TOLERANCE {
-            Ok(q)
-        } else {
-            Err(Miss::FkCheck { error })
-        }
+        passes_check(
+            q,
+            pose_error(&self.fk_with(&q, trig.sc1, trig.sc5, trig.sc6), pose),
+        )
     }
 
     /// Every solution of a flange pose (angles in (−π, π], before joint limits), each
@@ -581,11 +688,26 @@ impl UrParams {
     /// `Ok(q)` if the FK of `q` reproduces the flange pose.
     #[inline]
     pub(crate) fn fk_check(&self, pose: &IsometryMatrix3<f64>, q: Joints) -> Result<Joints, Miss> {
-        self.checked(pose, q, &CheckTrig::of(&q))
+        passes_check(q, pose_error(&self.fk(&q), pose))
     }
 
+    /// The eight-lane fast path ([`super::branches`]) for a regular pose, else
+    /// [`Self::solve_careful`].
     #[inline]
     fn solve(
+        &self,
+        pose: &IsometryMatrix3<f64>,
+        q6_hint: f64,
+        check: bool,
+    ) -> Result<IkSolutions, Miss> {
+        match self.solve_branches(pose, check) {
+            Some(result) => result,
+            None => self.solve_careful(pose, q6_hint, check),
+        }
+    }
+
+    /// One branch at a time, every singularity and miss handled (see the module notes).
+    pub(super) fn solve_careful(
         &self,
         pose: &IsometryMatrix3<f64>,
         q6_hint: f64,
@@ -609,13 +731,15 @@ impl UrParams {
                     continue;
                 }
             };
-            let wrists_merge = wrap_angle(wrists[0].q5 - wrists[1].q5).abs() < DUPLICATE_RAD;
+            // Only the singular treatment makes the two wrist branches one; a tiny but nonzero
+            // q5 still has two (q6 apart by π).
+            let wrists_merge = wrists[0].s5 == 0.0;
             for (wi, w) in wrists.iter().enumerate() {
                 if wi == 1 && wrists_merge {
                     break;
                 }
-                let pl = match self.planar(pose, &sh, w) {
-                    Ok(pl) => pl,
+                let (w, pl) = match self.planar_in_reach(pose, &sh, *w) {
+                    Ok(wp) => wp,
                     Err(m) => {
                         first_miss.get_or_insert(m);
                         continue;
@@ -628,7 +752,7 @@ impl UrParams {
                         break;
                     }
                     let branch = Branch::new(root == 1, wi == 1, elbow_negative);
-                    match self.assemble(&sh, w, &pl, elbow_negative).and_then(|q| {
+                    match self.assemble(&sh, &w, &pl, elbow_negative).and_then(|q| {
                         if !check {
                             return Ok(q);
                         }
@@ -696,6 +820,37 @@ mod tests {
     }
 
     #[test]
+    fn a_nearly_singular_wrist_on_a_stretched_or_folded_arm_is_still_solved() {
+        let p = ur3e();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for s5 in [-1e-5, 1e-6, 1e-8, 1e-9, -3e-10, 2e-10] {
+            for q3 in [0.0, 1e-9, PI] {
+                let mut q: Joints = std::array::from_fn(|_| rng.random_range(-PI..PI));
+                (q[2], q[4]) = (q3, s5);
+                let pose = p.fk(&q);
+                let sols = p.ik(&pose, q[5]).unwrap_or_else(|m| panic!("{q:?}: {m}"));
+                // The contract's tolerance: on the reach boundary q3 moves as the square root
+                // of the pose error, so these are less exact than the 1e-9 seen elsewhere.
+                for s in sols.joints() {
+                    assert!(
+                        pose_error(&p.fk(s), &pose) <= FK_CHECK_TOLERANCE,
+                        "{q:?} -> {s:?}"
+                    );
+                }
+                let b = sols
+                    .iter()
+                    .map(|(b, s)| (dist(s, &q), b))
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                let (d, branch) = b.unwrap();
+                // The pose pins q6 only to about ε/|sin q5|; that moves wrist 1 by d5 times as
+                // much, and a stretched elbow answers a 1e-7 m move with q3 ≈ 1.5e-3 rad.
+                assert!(d < 1e-2, "{q:?}: nearest solution {d} rad away");
+                assert!(p.ik_branch(&pose, branch, q[5]).is_ok(), "{q:?}: {branch}");
+            }
+        }
+    }
+
+    #[test]
     fn solutions_are_on_their_branch() {
         let p = ur3e();
         let q = [0.4, -1.3, 1.1, -1.4, -1.2, 0.3];
@@ -704,7 +859,11 @@ mod tests {
         for (b, s) in sols.iter() {
             assert_eq!(b.wrist_negative(), s[4] < 0.0, "{b}: {s:?}");
             assert_eq!(b.elbow_negative(), s[2] < 0.0, "{b}: {s:?}");
-            assert_eq!(p.ik_branch(&p.fk(&q), b, 0.0).unwrap(), *s);
+            // ik_branch solves one branch the careful way; ik took the eight-lane fast path.
+            assert!(
+                dist(&p.ik_branch(&p.fk(&q), b, 0.0).unwrap(), s) < 1e-12,
+                "{b}"
+            );
         }
     }
 

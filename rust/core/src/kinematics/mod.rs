@@ -21,6 +21,7 @@
 //! ```
 
 pub mod arm;
+mod branches;
 pub mod ik;
 pub mod path;
 mod trig;

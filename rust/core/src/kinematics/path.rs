@@ -116,7 +116,7 @@ pub fn solve_path(
             Err(e) => {
                 if furthest
                     .as_ref()
-                    .map_or(true, |f| error_index(&e) > error_index(f))
+                    .is_none_or(|f| error_index(&e) > error_index(f))
                 {
                     furthest = Some(e);
                 }

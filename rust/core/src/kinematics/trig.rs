@@ -10,7 +10,7 @@
 //! `atan2`: octant reduction to `t ∈ [0, 1]`, then `atan t = atan(i/8) + atan u` with
 //! `u = (t − i/8)/(1 + t·i/8)`, `|u| ≤ 1/16`, and the Taylor series of `atan u` through `u^13`.
 
-use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, PI};
+use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, FRAC_PI_4, PI};
 
 /// atan(i/8), i = 0..=8.
 const ATAN_TABLE: [f64; 9] = [
@@ -127,9 +127,180 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
 }
 
+/// `atan2` of `N` pairs at once, branch-free so the compiler vectorises it: three-way
+/// reduction (swap to `t = min/max ≤ 1`, then `u = (t−1)/(t+1)` above 0.66) and a degree-4/5
+/// rational approximation of `atan u` on `|u| ≤ 0.66` (the classic Cephes coefficients).
+/// Non-finite inputs go to the standard library.
+#[inline(always)]
+pub fn atan2_lanes<const N: usize>(y: [f64; N], x: [f64; N]) -> [f64; N] {
+    let mut out = [0.0; N];
+    let mut special = false;
+    for i in 0..N {
+        let (ay, ax) = (y[i].abs(), x[i].abs());
+        special |= !(ay.is_finite() && ax.is_finite());
+        let swap = ay > ax;
+        let (num, den) = if swap { (ax, ay) } else { (ay, ax) };
+        let t = if den > 0.0 { num / den } else { 0.0 };
+        let big = t > 0.66;
+        let u = if big { (t - 1.0) / (t + 1.0) } else { t };
+        let z = u * u;
+        let p = (((ATAN_P[0] * z + ATAN_P[1]) * z + ATAN_P[2]) * z + ATAN_P[3]) * z + ATAN_P[4];
+        let q =
+            ((((z + ATAN_Q[0]) * z + ATAN_Q[1]) * z + ATAN_Q[2]) * z + ATAN_Q[3]) * z + ATAN_Q[4];
+        let mut a = u + u * z * p / q;
+        a += if big { FRAC_PI_4 + 0.5 * PI_TAIL } else { 0.0 };
+        a = if swap {
+            FRAC_PI_2 + 0.5 * PI_TAIL - a
+        } else {
+            a
+        };
+        a = if x[i].is_sign_negative() {
+            PI + PI_TAIL - a
+        } else {
+            a
+        };
+        out[i] = if y[i].is_sign_negative() { -a } else { a };
+    }
+    if special {
+        for i in 0..N {
+            if !(y[i].is_finite() && x[i].is_finite()) {
+                out[i] = y[i].atan2(x[i]);
+            }
+        }
+    }
+    out
+}
+
+/// π − `PI` (the part of π a double misses), added where a multiple of π/4 is.
+const PI_TAIL: f64 = 1.224_646_799_147_353_2e-16;
+
+/// `atan u = u + u·z·P(z)/Q(z)`, `z = u²`, on `|u| ≤ 0.66` (Q monic).
+const ATAN_P: [f64; 5] = [
+    -8.750_608_600_031_904e-1,
+    -1.615_753_718_733_365e1,
+    -7.500_855_792_314_705e1,
+    -1.228_866_684_490_136_2e2,
+    -6.485_021_904_942_025e1,
+];
+const ATAN_Q: [f64; 5] = [
+    2.485_846_490_142_306_3e1,
+    1.650_270_098_316_988_5e2,
+    4.328_810_604_912_903e2,
+    4.853_903_996_359_137e2,
+    1.945_506_571_482_614e2,
+];
+
+/// `(sin, cos)` of `N` angles at once, branch-free (the same reduction and series as
+/// [`sin_cos`]; the quadrant by integer bits instead of a match). `|x| ≥ 1e5` and NaN go to
+/// the standard library.
+#[inline(always)]
+pub fn sin_cos_lanes<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
+    // Adding 1.5·2⁵² rounds to an integer, left in the low mantissa bits.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let (mut sin, mut cos) = ([0.0; N], [0.0; N]);
+    let mut special = false;
+    for i in 0..N {
+        special |= x[i].is_nan() || x[i].abs() >= FAST_RANGE;
+        let shifted = x[i] * FRAC_2_PI + MAGIC;
+        let k = shifted - MAGIC;
+        let quadrant = shifted.to_bits();
+        let r = ((x[i] - k * P1) - k * P2) - k * P3;
+        let r2 = r * r;
+        let mut ps = S[6];
+        for &c in S[..6].iter().rev() {
+            ps = ps * r2 + c;
+        }
+        let s = r + r * r2 * ps;
+        let mut pc = C[7];
+        for &c in C[..7].iter().rev() {
+            pc = pc * r2 + c;
+        }
+        let c = 1.0 + r2 * pc;
+        // Odd quadrants swap sin and cos; quadrants 2, 3 negate sin; 1, 2 negate cos.
+        let odd = 0u64.wrapping_sub(quadrant & 1);
+        let (sb, cb) = (s.to_bits(), c.to_bits());
+        let sin_bits = (sb & !odd) | (cb & odd);
+        let cos_bits = (cb & !odd) | (sb & odd);
+        sin[i] = f64::from_bits(sin_bits ^ ((quadrant & 2) << 62));
+        cos[i] = f64::from_bits(cos_bits ^ ((quadrant.wrapping_add(1) & 2) << 62));
+    }
+    if special {
+        for i in 0..N {
+            if x[i].is_nan() || x[i].abs() >= FAST_RANGE {
+                (sin[i], cos[i]) = x[i].sin_cos();
+            }
+        }
+    }
+    (sin, cos)
+}
+
 #[cfg(test)]
 mod tests {
-    use super::{atan2, sin_cos};
+    use super::{atan2, atan2_lanes, sin_cos, sin_cos_lanes};
+
+    #[test]
+    fn lane_versions_match_the_standard_library() {
+        let (mut worst_sc, mut worst_at): (f64, f64) = (0.0, 0.0);
+        let n = 100_000;
+        for i in 0..n {
+            let x: [f64; 4] =
+                std::array::from_fn(|k| -40.0 + 80.0 * (4 * i + k) as f64 / (4 * n) as f64);
+            let (s, c) = sin_cos_lanes(x);
+            for k in 0..4 {
+                worst_sc = worst_sc
+                    .max((s[k] - x[k].sin()).abs())
+                    .max((c[k] - x[k].cos()).abs());
+            }
+            let a: [f64; 4] =
+                std::array::from_fn(|k| -3.2 + 6.4 * (4 * i + k) as f64 / (4 * n) as f64);
+            for r in [1e-9, 0.3, 1.0, 7e3] {
+                let (y, x) = (a.map(|a| r * a.sin()), a.map(|a| r * a.cos()));
+                let got = atan2_lanes(y, x);
+                for k in 0..4 {
+                    worst_at = worst_at.max((got[k] - y[k].atan2(x[k])).abs());
+                }
+            }
+        }
+        assert!(worst_sc < 4e-16, "sin_cos {worst_sc:e}");
+        assert!(worst_at < 5e-16, "atan2 {worst_at:e}");
+        let special = [
+            0.0,
+            -0.0,
+            2e5,
+            -3e6,
+            f64::NAN,
+            f64::INFINITY,
+            1e-300,
+            -1e-300,
+        ];
+        let (s, c) = sin_cos_lanes(special);
+        for k in 0..8 {
+            let (es, ec) = special[k].sin_cos();
+            assert!(
+                s[k] == es || (s[k] - es).abs() < 4e-16 || (s[k].is_nan() && es.is_nan()),
+                "{}",
+                special[k]
+            );
+            assert!(
+                c[k] == ec || (c[k] - ec).abs() < 4e-16 || (c[k].is_nan() && ec.is_nan()),
+                "{}",
+                special[k]
+            );
+        }
+        let ys = [0.0, 0.0, -0.0, 1.0, -1.0, 0.0, f64::NAN, f64::INFINITY];
+        let xs = [0.0, -1.0, -1.0, 0.0, 0.0, -0.0, 1.0, f64::INFINITY];
+        let got = atan2_lanes(ys, xs);
+        for k in 0..8 {
+            let e = ys[k].atan2(xs[k]);
+            assert!(
+                got[k] == e || (got[k].is_nan() && e.is_nan()),
+                "({}, {}): {} vs {e}",
+                ys[k],
+                xs[k],
+                got[k]
+            );
+        }
+    }
 
     #[test]
     fn matches_the_standard_library() {

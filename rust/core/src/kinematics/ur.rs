@@ -12,7 +12,7 @@
 use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Rotation3, Translation3, Vector3};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-use super::trig::sin_cos;
+use super::trig::{sin_cos, sin_cos_lanes};
 use super::Joints;
 use crate::error::{Error, Result};
 
@@ -163,6 +163,17 @@ fn shapes() -> [Shape; 6] {
     ]
 }
 
+/// `(sin, cos)` of what the flange pose depends on: `q1`, `q2`, `q2+q3`, `q2+q3+q4`, `q5`, `q6`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FkTrig {
+    pub sc1: (f64, f64),
+    pub sc2: (f64, f64),
+    pub sc23: (f64, f64),
+    pub sc234: (f64, f64),
+    pub sc5: (f64, f64),
+    pub sc6: (f64, f64),
+}
+
 impl UrParams {
     /// The model from DH lengths; refuses non-finite lengths and zero arm links (`a2`, `a3`).
     pub fn new(dh: Dh, limits: JointLimits) -> Result<Self> {
@@ -262,7 +273,16 @@ impl UrParams {
     /// The flange (`tool0`) pose in the base frame at joint angles `q` (rad).
     #[inline]
     pub fn fk(&self, q: &Joints) -> IsometryMatrix3<f64> {
-        self.fk_with(q, sin_cos(q[0]), sin_cos(q[4]), sin_cos(q[5]))
+        // The six sines in one batch: the compiler pairs them in vector registers.
+        let (s, c) = sin_cos_lanes([q[0], q[1], q[1] + q[2], q[1] + q[2] + q[3], q[4], q[5]]);
+        self.fk_trig(&FkTrig {
+            sc1: (s[0], c[0]),
+            sc2: (s[1], c[1]),
+            sc23: (s[2], c[2]),
+            sc234: (s[3], c[3]),
+            sc5: (s[4], c[4]),
+            sc6: (s[5], c[5]),
+        })
     }
 
     /// [`Self::fk`] with `(sin, cos)` of `q1`, `q5` and `q6` given: the IK checks its
@@ -275,6 +295,20 @@ impl UrParams {
         sc5: (f64, f64),
         sc6: (f64, f64),
     ) -> IsometryMatrix3<f64> {
+        let trig = FkTrig {
+            sc1,
+            sc2: sin_cos(q[1]),
+            sc23: sin_cos(q[1] + q[2]),
+            sc234: sin_cos(q[1] + q[2] + q[3]),
+            sc5,
+            sc6,
+        };
+        self.fk_trig(&trig)
+    }
+
+    /// The flange pose from the sines and cosines of the angles it depends on.
+    #[inline(always)]
+    pub(crate) fn fk_trig(&self, trig: &FkTrig) -> IsometryMatrix3<f64> {
         let Dh {
             d1,
             a2,
@@ -283,10 +317,14 @@ impl UrParams {
             d5,
             d6,
         } = self.dh;
-        let ((s1, c1), (s5, c5), (s6, c6)) = (sc1, sc5, sc6);
-        let (s2, c2) = sin_cos(q[1]);
-        let (s23, c23) = sin_cos(q[1] + q[2]);
-        let (s234, c234) = sin_cos(q[1] + q[2] + q[3]);
+        let FkTrig {
+            sc1: (s1, c1),
+            sc2: (s2, c2),
+            sc23: (s23, c23),
+            sc234: (s234, c234),
+            sc5: (s5, c5),
+            sc6: (s6, c6),
+        } = *trig;
         // Joints 2–4 turn about the common axis z1 in the plane spanned by x1 and y1 = z.
         let x1 = Vector3::new(c1, s1, 0.0);
         let z1 = Vector3::new(s1, -c1, 0.0);
