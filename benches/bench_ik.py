@@ -5,7 +5,7 @@ Poses: a smooth random joint-space trajectory (10,000 configurations), so the sa
 all-solution IK, nearest-to-seed IK, and path IK. Prints per-pose times and ratios; both wall
 time and process CPU time (CPU time is the fairer figure on a loaded machine).
 
-    python benches/bench_ik.py [--n 10000] [--repeat 5]
+    python benches/bench_ik.py [--n 10000] [--repeat 15]
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def best_of(repeat: int, fn: Callable[[], object]) -> tuple[float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10_000)
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=15)
     args = ap.parse_args()
     arm = backstroke.UR3e()
     qs = smooth_trajectory(args.n)

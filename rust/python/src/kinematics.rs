@@ -81,25 +81,28 @@ where
             .try_for_each(|(i, slot)| f(i, slot));
     }
     let per_thread = n.div_ceil(threads);
-    std::thread::scope(|scope| {
-        let f = &f;
-        let handles: Vec<_> = out
-            .chunks_mut(per_thread * width)
+    let fill = |t: usize, block: &mut [f64]| {
+        block
+            .chunks_exact_mut(width)
             .enumerate()
-            .map(|(t, block)| {
-                scope.spawn(move || {
-                    block
-                        .chunks_exact_mut(width)
-                        .enumerate()
-                        .try_for_each(|(k, slot)| f(t * per_thread + k, slot))
-                })
-            })
+            .try_for_each(|(k, slot)| f(t * per_thread + k, slot))
+    };
+    let mut blocks = out.chunks_mut(per_thread * width);
+    let first = blocks.next().expect("n > 0 items");
+    std::thread::scope(|scope| {
+        // The calling thread takes the first block itself: one thread fewer to start and
+        // schedule.
+        let others: Vec<_> = blocks
+            .enumerate()
+            .map(|(t, block)| scope.spawn(move || fill(t + 1, block)))
             .collect();
-        handles
+        let first = fill(0, first);
+        let others = others
             .into_iter()
             .map(|h| h.join().expect("IK worker panicked"))
-            .collect::<CoreResult<Vec<()>>>()
-            .map(|_| ())
+            .collect::<CoreResult<Vec<()>>>();
+        // The lowest index's error, as a serial loop would give.
+        first.and(others).map(|_| ())
     })
 }
 

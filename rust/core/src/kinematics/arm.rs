@@ -52,9 +52,8 @@ const LIMIT_SLACK_RAD: f64 = 1e-12;
 /// The representative `q + 2πk` inside `[lo, hi]` nearest to `near`, if any.
 #[inline]
 pub(crate) fn fit_joint(q: f64, near: f64, lo: f64, hi: f64) -> Option<f64> {
-    if (q - near).abs() <= std::f64::consts::PI && lo <= q && q <= hi {
-        return Some(q); // already the nearest turn, inside: the common case
-    }
+    // No branch on which turn is nearest: which one it is varies from solution to solution
+    // and would be mispredicted half the time.
     let c = unwrap_near(q, near);
     if lo <= c && c <= hi {
         return Some(c); // the nearest turn is inside: nothing nearer can be
@@ -72,6 +71,21 @@ pub(crate) fn fit_joint(q: f64, near: f64, lo: f64, hi: f64) -> Option<f64> {
         }
     }
     best
+}
+
+/// Each joint moved to its turn nearest `near` (rad), and whether all of them are then inside
+/// the limits. Branch-free: which turn is nearest varies from solution to solution and would
+/// be mispredicted.
+#[inline(always)]
+fn nearest_turns(q: &Joints, near: &Joints, limits: &JointLimits) -> (Joints, bool) {
+    let mut out = [0.0; 6];
+    let mut inside = true;
+    for j in 0..6 {
+        let v = unwrap_near(q[j], near[j]);
+        out[j] = v;
+        inside &= (limits.lower_rad[j] <= v) & (v <= limits.upper_rad[j]);
+    }
+    (out, inside)
 }
 
 /// Moves each joint by a multiple of 2π into the limits, nearest to `near`; `Err(joint)` when
@@ -202,13 +216,45 @@ impl UrArm {
         } else {
             self.params.ik_unchecked(flange, near[5])
         };
-        let mut sols = raw.map_err(|m| unreachable(index, m))?;
+        self.fit_solutions(raw.map_err(|m| unreachable(index, m))?, index, near)
+    }
+
+    /// Solutions moved into the joint limits, nearest to `near`; those that cannot be are
+    /// dropped ([`Error::JointLimit`] when that leaves none).
+    #[inline]
+    fn fit_solutions(
+        &self,
+        mut sols: IkSolutions,
+        index: usize,
+        near: &Joints,
+    ) -> Result<IkSolutions> {
+        // Every joint of every solution moved to its turn nearest `near` in one branch-free
+        // pass; only a solution with a joint outside its limits takes the slow search.
+        let limits = &self.params.limits;
+        let mut nearest_turn = [[0.0; 6]; MAX_SOLUTIONS];
+        let mut inside = [true; MAX_SOLUTIONS];
+        for (i, q) in sols.joints().iter().enumerate() {
+            (nearest_turn[i], inside[i]) = nearest_turns(q, near, limits);
+        }
+        let n = sols.len();
+        if inside[..n].iter().all(|&ok| ok) {
+            sols.joints_mut().copy_from_slice(&nearest_turn[..n]);
+            return Ok(sols);
+        }
         let mut broken = None;
-        sols.retain(|_, q| match fit_to_limits(q, near, &self.params.limits) {
-            Ok(()) => true,
-            Err(j) => {
-                broken.get_or_insert((j, q[j]));
-                false
+        let mut i = 0;
+        sols.retain(|_, q| {
+            i += 1;
+            if inside[i - 1] {
+                *q = nearest_turn[i - 1];
+                return true;
+            }
+            match fit_to_limits(q, near, limits) {
+                Ok(()) => true,
+                Err(j) => {
+                    broken.get_or_insert((j, q[j]));
+                    false
+                }
             }
         });
         match broken {
@@ -230,7 +276,30 @@ impl UrArm {
         config: &IkConfig,
     ) -> Result<Joints> {
         let flange = self.flange_pose(tcp_pose);
-        let sols = self.fitted(&flange, index, seed, false)?;
+        // The common case without fitting or sorting: every solution's nearest turn is inside
+        // the limits, and the nearest of them passes its FK check.
+        let raw = self
+            .params
+            .ik_unchecked(&flange, seed[5])
+            .map_err(|m| unreachable(index, m))?;
+        {
+            let mut best: Option<(f64, Joints)> = None;
+            let mut all_inside = !raw.is_empty();
+            for q in raw.joints() {
+                let (q, inside) = nearest_turns(q, seed, &self.params.limits);
+                all_inside &= inside;
+                let d = weighted_distance(&q, seed, &config.joint_weights);
+                if best.is_none_or(|(nearest, _)| d < nearest) {
+                    best = Some((d, q));
+                }
+            }
+            if let (true, Some((_, q))) = (all_inside, best) {
+                if let Ok(q) = self.params.fk_check(&flange, q) {
+                    return Ok(q);
+                }
+            }
+        }
+        let sols = self.fit_solutions(raw, index, seed)?;
         let mut order = [(0.0, 0usize); MAX_SOLUTIONS];
         let n = sols.len();
         for (i, q) in sols.joints().iter().enumerate() {

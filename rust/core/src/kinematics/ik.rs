@@ -27,7 +27,7 @@ use nalgebra::{IsometryMatrix3, Vector3};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::fmt;
 
-use super::trig::{atan2, round_to_int, sin_cos};
+use super::trig::{atan2, round_nearest, sin_cos};
 use super::ur::UrParams;
 use super::{wrap_angle, Joints};
 
@@ -205,6 +205,11 @@ impl IkSolutions {
         &self.q[..self.len]
     }
 
+    /// The joint vectors, to adjust in place (branches stay).
+    pub(crate) fn joints_mut(&mut self) -> &mut [Joints] {
+        &mut self.q[..self.len]
+    }
+
     /// `(branch, joints)` pairs.
     pub fn iter(&self) -> impl Iterator<Item = (Branch, &Joints)> + '_ {
         self.branch[..self.len]
@@ -230,10 +235,13 @@ impl IkSolutions {
     pub(crate) fn retain(&mut self, mut keep: impl FnMut(Branch, &mut Joints) -> bool) {
         let mut n = 0;
         for i in 0..self.len {
-            let (b, mut q) = (self.branch[i], self.q[i]);
-            if keep(b, &mut q) {
-                self.branch[n] = b;
-                self.q[n] = q;
+            let b = self.branch[i];
+            // In place: copying each solution out and back stalls on store forwarding.
+            if keep(b, &mut self.q[i]) {
+                if n != i {
+                    self.q[n] = self.q[i];
+                    self.branch[n] = b;
+                }
                 n += 1;
             }
         }
@@ -778,7 +786,7 @@ impl UrParams {
 /// `q + 2πk` nearest to `near` (rad), ignoring limits.
 #[inline]
 pub fn unwrap_near(q: f64, near: f64) -> f64 {
-    q + TAU * round_to_int((near - q) / TAU) as f64
+    q + TAU * round_nearest((near - q) * (1.0 / TAU))
 }
 
 #[cfg(test)]

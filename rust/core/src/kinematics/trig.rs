@@ -99,6 +99,18 @@ pub fn round_to_int(v: f64) -> i64 {
     }
 }
 
+/// `v` rounded to the nearest integer (ties to even), without a branch on its sign: adding
+/// 1.5·2⁵² leaves no fraction bits. Values that large are integers already.
+#[inline(always)]
+pub fn round_nearest(v: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    if v.abs() < 2_251_799_813_685_248.0 {
+        (v + MAGIC) - MAGIC
+    } else {
+        v
+    }
+}
+
 /// `(sin x, cos x)`.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
