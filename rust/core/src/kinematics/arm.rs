@@ -276,27 +276,33 @@ impl UrArm {
         config: &IkConfig,
     ) -> Result<Joints> {
         let flange = self.flange_pose(tcp_pose);
-        // The common case without fitting or sorting: every solution's nearest turn is inside
-        // the limits, and the nearest of them passes its FK check.
+        // The common case without fitting or sorting: the nearest solution at its nearest
+        // turn is inside the limits, and nearer than any other is at its nearest turn (moving
+        // one into the limits only takes it farther), and passes its FK check.
         let raw = self
             .params
             .ik_unchecked(&flange, seed[5])
             .map_err(|m| unreachable(index, m))?;
         {
             let mut best: Option<(f64, Joints)> = None;
-            let mut all_inside = !raw.is_empty();
+            let mut nearest_outside = f64::INFINITY;
             for q in raw.joints() {
                 let (q, inside) = nearest_turns(q, seed, &self.params.limits);
-                all_inside &= inside;
                 let d = weighted_distance(&q, seed, &config.joint_weights);
-                if best.is_none_or(|(nearest, _)| d < nearest) {
+                if !inside {
+                    nearest_outside = nearest_outside.min(d);
+                } else if best.is_none_or(|(nearest, _)| d < nearest) {
                     best = Some((d, q));
                 }
             }
-            if let (true, Some((_, q))) = (all_inside, best) {
-                if let Ok(q) = self.params.fk_check(&flange, q) {
-                    return Ok(q);
+            // The margin covers the limit slack, which may move a fitted joint a hair nearer.
+            match best {
+                Some((d, q)) if d < nearest_outside - 1e-9 => {
+                    if let Ok(q) = self.params.fk_check(&flange, q) {
+                        return Ok(q);
+                    }
                 }
+                _ => {}
             }
         }
         let sols = self.fit_solutions(raw, index, seed)?;

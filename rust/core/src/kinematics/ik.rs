@@ -254,15 +254,17 @@ impl IkSolutions {
 pub fn pose_error(a: &IsometryMatrix3<f64>, b: &IsometryMatrix3<f64>) -> f64 {
     let (ra, rb) = (a.rotation.matrix(), b.rotation.matrix());
     let (pa, pb) = (&a.translation.vector, &b.translation.vector);
-    let mut worst: f64 = 0.0;
+    let (mut worst, mut sum): (f64, f64) = (0.0, 0.0);
     for k in 0..3 {
-        worst = worst.max((pa[k] - pb[k]).abs());
+        let d = (pa[k] - pb[k]).abs();
+        (worst, sum) = (worst.max(d), sum + d);
     }
     for k in 0..9 {
-        worst = worst.max((ra[k] - rb[k]).abs());
+        let d = (ra[k] - rb[k]).abs();
+        (worst, sum) = (worst.max(d), sum + d);
     }
-    // max() drops a NaN operand: a NaN pose must not pass as exact.
-    if pa.iter().chain(ra.iter()).all(|v| v.is_finite()) {
+    // max() drops a NaN operand, a sum keeps it: a NaN pose must not pass as exact.
+    if sum.is_finite() {
         worst
     } else {
         f64::INFINITY
