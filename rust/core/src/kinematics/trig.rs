@@ -111,6 +111,22 @@ pub fn round_nearest(v: f64) -> f64 {
     }
 }
 
+/// `(sin r, cos r)` of `r = x − k·π/2` (`k` the integer nearest `x·2/π`, so `|r| ≤ π/4`).
+#[inline(always)]
+fn reduced_sin_cos(x: f64, k: f64) -> (f64, f64) {
+    let r = ((x - k * P1) - k * P2) - k * P3;
+    let r2 = r * r;
+    let mut ps = S[6];
+    for &c in S[..6].iter().rev() {
+        ps = ps * r2 + c;
+    }
+    let mut pc = C[7];
+    for &c in C[..7].iter().rev() {
+        pc = pc * r2 + c;
+    }
+    (r + r * r2 * ps, 1.0 + r2 * pc)
+}
+
 /// `(sin x, cos x)`.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
@@ -118,19 +134,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         return x.sin_cos();
     }
     let ki = round_to_int(x * FRAC_2_PI);
-    let k = ki as f64;
-    let r = ((x - k * P1) - k * P2) - k * P3;
-    let r2 = r * r;
-    let mut ps = S[6];
-    for &c in S[..6].iter().rev() {
-        ps = ps * r2 + c;
-    }
-    let s = r + r * r2 * ps;
-    let mut pc = C[7];
-    for &c in C[..7].iter().rev() {
-        pc = pc * r2 + c;
-    }
-    let c = 1.0 + r2 * pc;
+    let (s, c) = reduced_sin_cos(x, ki as f64);
     match ki & 3 {
         0 => (s, c),
         1 => (c, -s),
@@ -216,18 +220,7 @@ pub fn sin_cos_lanes<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
         let shifted = x[i] * FRAC_2_PI + MAGIC;
         let k = shifted - MAGIC;
         let quadrant = shifted.to_bits();
-        let r = ((x[i] - k * P1) - k * P2) - k * P3;
-        let r2 = r * r;
-        let mut ps = S[6];
-        for &c in S[..6].iter().rev() {
-            ps = ps * r2 + c;
-        }
-        let s = r + r * r2 * ps;
-        let mut pc = C[7];
-        for &c in C[..7].iter().rev() {
-            pc = pc * r2 + c;
-        }
-        let c = 1.0 + r2 * pc;
+        let (s, c) = reduced_sin_cos(x[i], k);
         // Odd quadrants swap sin and cos; quadrants 2, 3 negate sin; 1, 2 negate cos.
         let odd = 0u64.wrapping_sub(quadrant & 1);
         let (sb, cb) = (s.to_bits(), c.to_bits());
