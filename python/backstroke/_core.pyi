@@ -12,6 +12,7 @@ __all__ = [
     "curve_poses",
     "deproject",
     "fit_cubic",
+    "fit_robust_line",
     "plan_stroke",
     "profile_lines",
     "resample_path",
@@ -76,6 +77,9 @@ def curve_poses(
 def fit_cubic(
     s_m: NDArray[np.float64], z_m: NDArray[np.float64], *, min_points: int, max_gap_m: float
 ) -> dict[str, Any]: ...
+def fit_robust_line(
+    s_m: NDArray[np.float64], r_m: NDArray[np.float64], iterations: int, min_scale_m: float
+) -> tuple[float, float, NDArray[np.bool_], NDArray[np.float64]]: ...
 def transform_poses(
     poses: NDArray[np.float64], transform: NDArray[np.float64]
 ) -> NDArray[np.float64]: ...

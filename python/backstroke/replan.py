@@ -186,27 +186,14 @@ def _line_pixels(
 
 
 def _tukey_fit(s: F64, r: F64, iterations: int = 4) -> tuple[float, float, NDArray[np.bool_], F64]:
-    """Robust line r ≈ a + b·s: Tukey biweight (c = 4.685) on the scale of the least-squares
-    residuals' MAD (floor 0.5 mm), weighted normal equations solved in closed form."""
-    w = np.ones_like(r)
-    a = b = 0.0
-    res = r
-    scale = 0.0
-    for it in range(iterations):
-        sw, sws, swr = w.sum(), w @ s, w @ r
-        swss, swsr = w @ (s * s), w @ (s * r)
-        det = sw * swss - sws * sws
-        if det <= 0:
-            break
-        a = float((swss * swr - sws * swsr) / det)
-        b = float((sw * swsr - sws * swr) / det)
-        res = r - a - b * s
-        if it == 0:
-            dev = np.abs(res - np.median(res))
-            scale = max(1.4826 * float(np.median(dev)), 5e-4)
-        u = res / (4.685 * scale)
-        w = np.where(np.abs(u) < 1, (1 - u * u) ** 2, 0.0)
-    return a, b, w > 0, res
+    """Robust line r ≈ a + b·s (metres): Tukey biweight (c = 4.685) on the scale of the
+    least-squares residuals' MAD (floor 0.5 mm), in the core. → (a, b, inliers, residuals)."""
+    return _core.fit_robust_line(
+        np.ascontiguousarray(s, dtype=np.float64),
+        np.ascontiguousarray(r, dtype=np.float64),
+        iterations,
+        5e-4,
+    )
 
 
 def splice(old: JointTrajectory, new: JointTrajectory, blend_s: float) -> JointTrajectory:

@@ -18,6 +18,7 @@ pub mod frames;
 pub mod kinematics;
 pub mod profile;
 pub mod resample;
+pub mod robust_line;
 pub mod scene;
 pub mod stroke;
 

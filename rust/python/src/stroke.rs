@@ -4,6 +4,7 @@ use backstroke_core::camera::DepthRange;
 use backstroke_core::fit::{fit_cubic, CubicFit, FitConfig};
 use backstroke_core::frames::rigid_from_matrix;
 use backstroke_core::profile::{extract_profile, Segment};
+use backstroke_core::robust_line::fit_robust_line;
 use backstroke_core::stroke::{
     plan_stroke, poses_along, Lateral, Method, PlanConfig, StrokeFrame, StrokePlan,
 };
@@ -11,7 +12,7 @@ use backstroke_core::Error;
 use nalgebra::{Isometry3, IsometryMatrix3, Matrix4, Vector3};
 use ndarray::{Array1, Array2, Array3, ArrayView2, ArrayView3};
 use numpy::{
-    IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -347,6 +348,43 @@ fn py_fit_cubic<'py>(
     Ok(d)
 }
 
+/// Robust line `r ≈ a + b·s` (metres): `(a, b, inliers (N,) bool, residuals (N,))`.
+#[pyfunction(name = "fit_robust_line")]
+#[pyo3(signature = (s_m, r_m, iterations, min_scale_m))]
+fn py_fit_robust_line<'py>(
+    py: Python<'py>,
+    s_m: PyReadonlyArray1<'py, f64>,
+    r_m: PyReadonlyArray1<'py, f64>,
+    iterations: usize,
+    min_scale_m: f64,
+) -> BindResult<RobustLineTuple<'py>> {
+    let (s, r) = (s_m.as_array(), r_m.as_array());
+    if s.len() != r.len() {
+        return Err(Error::Shape {
+            what: "r_m",
+            expected: format!("({},) like s_m", s.len()),
+            got: format!("({},)", r.len()),
+        }
+        .into());
+    }
+    let (s, r) = (s.to_vec(), r.to_vec());
+    let line = py.detach(|| fit_robust_line(&s, &r, iterations, min_scale_m));
+    Ok((
+        line.intercept_m,
+        line.slope,
+        Array1::from(line.inliers).into_pyarray(py),
+        Array1::from(line.residuals_m).into_pyarray(py),
+    ))
+}
+
+/// `(a, b, inliers, residuals)` of [`py_fit_robust_line`].
+type RobustLineTuple<'py> = (
+    f64,
+    f64,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
 /// `T_to_from @ poses` for (N, 4, 4) poses, after checking `T` is rigid.
 #[pyfunction(name = "transform_poses")]
 fn py_transform_poses<'py>(
@@ -370,6 +408,7 @@ fn py_check_rigid(transform: PyReadonlyArray2<'_, f64>) -> BindResult<()> {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(py_plan_stroke, m)?)?;
     m.add_function(wrap_pyfunction!(py_fit_cubic, m)?)?;
+    m.add_function(wrap_pyfunction!(py_fit_robust_line, m)?)?;
     m.add_function(wrap_pyfunction!(py_profile_lines, m)?)?;
     m.add_function(wrap_pyfunction!(py_curve_poses, m)?)?;
     m.add_function(wrap_pyfunction!(py_transform_poses, m)?)?;
