@@ -473,7 +473,8 @@ class Replanner:
         a, b, inl, res = _tukey_fit(s - s_mid, r)
         frac = float(inl.mean())
         rms = float(np.sqrt(np.mean(res[inl] ** 2))) if inl.any() else math.inf
-        if frac < c.min_inlier_fraction or rms > c.spike_rms_m:
+        # Written so that a NaN fraction or RMS is refused too.
+        if not (frac >= c.min_inlier_fraction and rms <= c.spike_rms_m):
             return self._keep_or_stop(
                 timestamp_s,
                 "spike",

@@ -96,7 +96,7 @@ pub fn extract_profile(
     let across = [-dv / len, du / len];
     let (w, h) = (intrinsics.width as i64, intrinsics.height as i64);
     let blend = Blend {
-        spread_per_z2: BLEND_INCIDENCE_TAN * (1.0 / intrinsics.fx + 1.0 / intrinsics.fy),
+        spread_per_m: BLEND_INCIDENCE_TAN * (1.0 / intrinsics.fx + 1.0 / intrinsics.fy),
         range,
     };
     let mut profile = Profile {
@@ -142,14 +142,16 @@ pub fn extract_profile(
 const BLEND_SPREAD_M: f64 = 0.02;
 
 /// tan 80°: a surface seen this obliquely spreads the depth across one pixel by
-/// `z² · tan / f`, and is still one surface. Coarse or far views need this on top of
-/// [`BLEND_SPREAD_M`]; at a D435's resolution it only matters beyond about 0.85 m.
+/// `z · tan / f` (the pixel's footprint `z / f` times the slope), and is still one surface.
+/// Coarse or far views need this on top of [`BLEND_SPREAD_M`]; at a D435's resolution it
+/// only matters beyond about 0.74 m.
 const BLEND_INCIDENCE_TAN: f64 = 5.67;
 
 /// When the pixels around a sample count as one surface.
 struct Blend {
-    /// Spread allowed per z² (1/m): `tan(incidence) · (1/fx + 1/fy)`, across a pixel cell.
-    spread_per_z2: f64,
+    /// Spread allowed per metre of depth: `tan(incidence) · (1/fx + 1/fy)`, across a pixel
+    /// cell.
+    spread_per_m: f64,
     /// Depths that count at all.
     range: DepthRange,
 }
@@ -203,7 +205,7 @@ fn sample_depth(
             }
         }
     }
-    if blended && hi - lo <= BLEND_SPREAD_M.max(blend.spread_per_z2 * lo * lo) {
+    if blended && hi - lo <= BLEND_SPREAD_M.max(blend.spread_per_m * lo) {
         return Some((1.0 / acc, u, v));
     }
     let (nu, nv) = (u.round() as i64, v.round() as i64);

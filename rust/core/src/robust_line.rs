@@ -24,9 +24,20 @@ pub struct RobustLine {
 /// equations), reweighting with Tukey's biweight on the scale `1.4826·MAD` of the first
 /// round's residuals, floored at `min_scale_m`. Degenerate data (fewer than two distinct `s`
 /// with weight) stops the rounds and keeps the last line (`0, 0` if none).
+///
+/// A non-finite sample makes the whole fit NaN with no inliers, so no caller's gate can take
+/// it for a quiet surface.
 pub fn fit_robust_line(s: &[f64], r: &[f64], iterations: usize, min_scale_m: f64) -> RobustLine {
     let n = s.len().min(r.len());
     let (s, r) = (&s[..n], &r[..n]);
+    if s.iter().chain(r).any(|v| !v.is_finite()) {
+        return RobustLine {
+            intercept_m: f64::NAN,
+            slope: f64::NAN,
+            inliers: vec![false; n],
+            residuals_m: vec![f64::NAN; n],
+        };
+    }
     let mut weights = vec![1.0; n];
     let mut residuals = r.to_vec();
     let (mut a, mut b, mut scale) = (0.0, 0.0, 0.0);
@@ -101,6 +112,13 @@ mod tests {
             assert_eq!(inlier, ![3, 17, 40].contains(&i), "sample {i}");
         }
         assert!((line.residuals_m[17] - 0.03).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_non_finite_sample_leaves_no_inliers() {
+        let line = fit_robust_line(&[0.0, 0.1, 0.2], &[0.0, f64::NAN, 0.0], 4, 5e-4);
+        assert!(line.intercept_m.is_nan() && line.slope.is_nan());
+        assert!(line.inliers.iter().all(|&k| !k));
     }
 
     #[test]

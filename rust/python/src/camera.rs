@@ -76,13 +76,14 @@ fn py_deproject<'py>(
     // 4.9 MB of an 848×480 frame costs a handful of page faults instead of ~1,200.
     let out = unsafe { PyArray3::<f32>::new(py, [k.height, k.width, 3], false) };
     {
-        // SAFETY: `out` is new, C-contiguous and not shared with anything yet; f32 and
-        // MaybeUninit<f32> have the same layout, and every element is written before it is read.
-        let buf = unsafe { out.as_slice_mut() }.expect("a new array is contiguous");
+        // SAFETY: `out` is new, C-contiguous (`new(.., false)`) and not shared with anything
+        // yet, so its `h·w·3` floats may be viewed as one exclusive slice; the slice is of
+        // MaybeUninit (never a reference to uninitialised f32), and every element is written
+        // before Python can read it.
         let buf = unsafe {
             std::slice::from_raw_parts_mut(
-                buf.as_mut_ptr().cast::<std::mem::MaybeUninit<f32>>(),
-                buf.len(),
+                out.data().cast::<std::mem::MaybeUninit<f32>>(),
+                k.height * k.width * 3,
             )
         };
         py.detach(|| deproject_frame_into(view, &k, range, buf))?;

@@ -221,9 +221,7 @@ impl PyUrKinematics {
         let arm = self.arm;
         let n = poses.shape()[0];
         // Written in place into numpy's arrays: no intermediate buffer, no copy.
-        // SAFETY: every element of `q` is written (NaN, then the solutions) before it is
-        // returned; on an error it is dropped unread.
-        let q = unsafe { PyArray3::<f64>::new(py, [n, MAX_SOLUTIONS, 6], false) };
+        let q = PyArray3::<f64>::zeros(py, [n, MAX_SOLUTIONS, 6], false);
         let counts = PyArray1::<i64>::zeros(py, [n], false);
         {
             // SAFETY: both arrays are new, C-contiguous and not shared with anything yet.

@@ -367,6 +367,14 @@ fn py_fit_robust_line<'py>(
         }
         .into());
     }
+    if !(min_scale_m.is_finite() && min_scale_m > 0.0) {
+        return Err(Error::InvalidParameter {
+            name: "min_scale_m",
+            value: min_scale_m,
+            reason: "must be finite and > 0",
+        }
+        .into());
+    }
     let (s, r) = (s.to_vec(), r.to_vec());
     let line = py.detach(|| fit_robust_line(&s, &r, iterations, min_scale_m));
     Ok((

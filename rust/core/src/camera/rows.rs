@@ -26,9 +26,13 @@ pub(super) struct RowSpec<'a> {
     pub hi_m: f32,
 }
 
-/// The instruction set a frame is written with.
+/// The instruction set a frame is written with. Only [`Kernel::detect`] (and, for tests,
+/// [`Kernel::available`]) make one, so a wide kernel exists only where the CPU runs it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Kernel {
+pub(super) struct Kernel(Isa);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Isa {
     Scalar,
     #[cfg(target_arch = "x86_64")]
     Avx2,
@@ -42,26 +46,26 @@ impl Kernel {
         #[cfg(target_arch = "x86_64")]
         {
             if is_x86_feature_detected!("avx512f") {
-                return Kernel::Avx512;
+                return Kernel(Isa::Avx512);
             }
             if is_x86_feature_detected!("avx2") {
-                return Kernel::Avx2;
+                return Kernel(Isa::Avx2);
             }
         }
-        Kernel::Scalar
+        Kernel(Isa::Scalar)
     }
 
     /// Every kernel this CPU runs (for tests comparing them).
     #[cfg(test)]
     pub fn available() -> Vec<Self> {
-        let mut all = vec![Kernel::Scalar];
+        let mut all = vec![Kernel(Isa::Scalar)];
         #[cfg(target_arch = "x86_64")]
         {
             if is_x86_feature_detected!("avx2") {
-                all.push(Kernel::Avx2);
+                all.push(Kernel(Isa::Avx2));
             }
             if is_x86_feature_detected!("avx512f") {
-                all.push(Kernel::Avx512);
+                all.push(Kernel(Isa::Avx512));
             }
         }
         all
@@ -76,14 +80,14 @@ impl Kernel {
         spec: &RowSpec,
     ) -> bool {
         assert!(dst.len() == 3 * src.len() && src.len() == spec.ray_x.len());
-        match self {
-            Kernel::Scalar => row_scalar(dst, src, spec, 0),
-            // SAFETY: these variants exist only when detect()/available() saw the CPU feature,
-            // and the lengths were checked above.
+        match self.0 {
+            Isa::Scalar => row_scalar(dst, src, spec, 0),
+            // SAFETY: a wide Isa is only made by detect()/available() after seeing the CPU
+            // feature, and the lengths were checked above.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { row_avx2(dst, src, spec) },
+            Isa::Avx2 => unsafe { row_avx2(dst, src, spec) },
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => unsafe { row_avx512(dst, src, spec) },
+            Isa::Avx512 => unsafe { row_avx512(dst, src, spec) },
         }
     }
 }
@@ -366,7 +370,7 @@ mod tests {
                 .map(|u| [0, 50, 550, 3001, 1234, 65535][u % 6])
                 .collect();
             let s = spec(&ray_x, 0.001);
-            let reference = write_all(Kernel::Scalar, &src, &s);
+            let reference = write_all(Kernel(Isa::Scalar), &src, &s);
             assert!(!reference.1);
             for k in Kernel::available() {
                 assert_eq!(write_all(k, &src, &s), reference, "{k:?}, width {w}");
@@ -381,7 +385,7 @@ mod tests {
             let values = [0.0, f32::NAN, 0.55, -0.4, 2.9, 3.5, 0.1, 1e-42];
             let src: Vec<f32> = (0..w).map(|u| values[u % values.len()]).collect();
             let s = spec(&ray_x, 1.0);
-            let reference = write_all(Kernel::Scalar, &src, &s);
+            let reference = write_all(Kernel(Isa::Scalar), &src, &s);
             for k in Kernel::available() {
                 assert_eq!(write_all(k, &src, &s), reference, "{k:?}, width {w}");
             }

@@ -73,6 +73,19 @@ pub(crate) fn fit_joint(q: f64, near: f64, lo: f64, hi: f64) -> Option<f64> {
     best
 }
 
+/// `Err(NonFiniteJoint)` for the first non-finite angle of a seed (a NaN seed would otherwise
+/// end as a misleading joint-limit error).
+fn finite_joints(index: usize, q: &Joints) -> Result<()> {
+    match q.iter().position(|v| !v.is_finite()) {
+        Some(joint) => Err(Error::NonFiniteJoint {
+            index,
+            joint,
+            value: q[joint],
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Each joint moved to its turn nearest `near` (rad), and whether all of them are then inside
 /// the limits. Branch-free: which turn is nearest varies from solution to solution and would
 /// be mispredicted.
@@ -211,6 +224,7 @@ impl UrArm {
         near: &Joints,
         check: bool,
     ) -> Result<IkSolutions> {
+        finite_joints(index, near)?;
         let raw = if check {
             self.params.ik(flange, near[5])
         } else {
@@ -275,6 +289,7 @@ impl UrArm {
         seed: &Joints,
         config: &IkConfig,
     ) -> Result<Joints> {
+        finite_joints(index, seed)?;
         let flange = self.flange_pose(tcp_pose);
         // The common case without fitting or sorting: the nearest solution at its nearest
         // turn is inside the limits, and nearer than any other is at its nearest turn (moving
@@ -295,9 +310,11 @@ impl UrArm {
                     best = Some((d, q));
                 }
             }
-            // The margin covers the limit slack, which may move a fitted joint a hair nearer.
+            // The margin covers the limit slack, which may move a fitted joint a hair nearer
+            // (by at most 2·w·2π·slack in weighted distance).
+            let w_max = config.joint_weights.iter().fold(1.0f64, |m, &w| m.max(w));
             match best {
-                Some((d, q)) if d < nearest_outside - 1e-9 => {
+                Some((d, q)) if d < nearest_outside - 1e-9 * w_max => {
                     if let Ok(q) = self.params.fk_check(&flange, q) {
                         return Ok(q);
                     }

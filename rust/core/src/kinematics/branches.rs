@@ -115,7 +115,8 @@ impl UrParams {
             ],
             [sc1[0].1, sc1[1].1, c5_0, c5_1, zxy[0].0, zxy[1].0, 1.0, 1.0],
         );
-        let q1 = [a[0], a[1]];
+        // Wrapped as the careful solver's are: atan2 gives −π where UR keeps +π.
+        let q1 = [wrap_angle(a[0]), wrap_angle(a[1])];
 
         // Per pair j: q5, q6 and their sines (q5 → −q5 turns q6 by π).
         let mut q5 = [0.0; 4];

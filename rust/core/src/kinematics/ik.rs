@@ -41,6 +41,9 @@ pub const WRIST_SINGULAR_SIN: f64 = 1e-10;
 /// back into reach (see the module notes).
 pub const NEAR_SINGULAR_SIN: f64 = 1e-4;
 
+/// How far inside the reach (relative) a nudged wrist 1 is aimed.
+const NUDGE_INSIDE: f64 = 1e-9;
+
 /// Relative slack accepted on `|cos q3| ≤ 1` and `d4/r ≤ 1` before a pose counts as out of
 /// reach (rounding at the workspace boundary).
 pub const BOUNDARY_SLACK: f64 = 1e-10;
@@ -503,10 +506,20 @@ impl UrParams {
         if w.s5.abs() >= NEAR_SINGULAR_SIN || w.s5 == 0.0 {
             return Err(miss);
         }
-        let edge_m = if distance_m > max_m { max_m } else { min_m };
+        // Aim a hair inside the edge: the plane model leaves out an O(sin² q5) term.
+        let edge_m = if distance_m > max_m {
+            max_m * (1.0 - NUDGE_INSIDE)
+        } else {
+            min_m * (1.0 + NUDGE_INSIDE)
+        };
         let Some(q6) = self.q6_at_reach(pose, sh, edge_m, w.q6) else {
             return Err(miss);
         };
+        // Turning q6 by Δ tilts the flange by about |sin q5|·Δ: a nudge the FK check would
+        // refuse means the pose is simply out of reach, and is reported as such.
+        if wrap_angle(q6 - w.q6).abs() * w.s5.abs() > FK_CHECK_TOLERANCE {
+            return Err(miss);
+        }
         let (s6, c6) = sin_cos(q6);
         let nudged = Wrist { q6, s6, c6, ..w };
         self.planar(pose, sh, &nudged)
