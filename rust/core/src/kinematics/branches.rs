@@ -3,6 +3,9 @@
 //! the compiler vectorises them, and the FK checks' sines likewise. Built for AVX-512 and AVX2
 //! as well as baseline x86-64, picked at run time.
 //!
+//! The same for a single branch ([`UrParams::solve_one_branch`], what path IK calls per
+//! waypoint): every sine is found algebraically, so its six `atan2`s are one batch.
+//!
 //! This is the fast path of a regular pose only: near a wrist, shoulder or elbow singularity,
 //! or when no branch reaches the pose (the error has to name why), it answers `None` and the
 //! one-branch-at-a-time solver in [`super::ik`], which handles those cases, takes over.
@@ -16,6 +19,7 @@ use super::ik::{
 use super::trig::{atan2_lanes, sin_cos_lanes};
 use super::ur::{FkTrig, UrParams};
 use super::wrap_angle;
+use super::Joints;
 
 /// The fast path keeps off the shoulder singularity (`d4/r → 1`) and the elbow's (`|cos q3| → 1`)
 /// by this much; the careful solver merges the coinciding branches there.
@@ -245,6 +249,134 @@ impl UrParams {
     }
 }
 
+impl UrParams {
+    /// The FK-checked solution of a regular pose on one branch, or `None` to defer to the
+    /// careful solver (which also names every miss).
+    #[inline]
+    pub(super) fn solve_one_branch(
+        &self,
+        pose: &IsometryMatrix3<f64>,
+        branch: Branch,
+    ) -> Option<Joints> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has AVX-512F.
+                return unsafe { self.solve_one_branch_avx512(pose, branch) };
+            }
+            if is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2.
+                return unsafe { self.solve_one_branch_avx2(pose, branch) };
+            }
+        }
+        self.solve_one_branch_lanes(pose, branch)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn solve_one_branch_avx512(
+        &self,
+        pose: &IsometryMatrix3<f64>,
+        branch: Branch,
+    ) -> Option<Joints> {
+        self.solve_one_branch_lanes(pose, branch)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn solve_one_branch_avx2(
+        &self,
+        pose: &IsometryMatrix3<f64>,
+        branch: Branch,
+    ) -> Option<Joints> {
+        self.solve_one_branch_lanes(pose, branch)
+    }
+
+    /// One branch of [`Self::solve_branches_lanes`]: every sine is derived algebraically, so
+    /// the six angles are only needed for the answer and come from one batch of `atan2`.
+    #[inline(always)]
+    fn solve_one_branch_lanes(
+        &self,
+        pose: &IsometryMatrix3<f64>,
+        branch: Branch,
+    ) -> Option<Joints> {
+        let dh = &self.dh;
+        let rot = pose.rotation.matrix();
+        let (x6, y6, z6) = (rot.column(0), rot.column(1), rot.column(2));
+        let p5 = pose.translation.vector - dh.d6 * z6;
+        let radius = (p5.x * p5.x + p5.y * p5.y).sqrt();
+        if !(radius.is_finite() && radius > 1e-12) {
+            return None;
+        }
+        let ratio = dh.d4 / radius;
+        if ratio.abs() >= 1.0 - SINGULAR_MARGIN {
+            return None;
+        }
+        let (c_phi, s_phi) = (p5.x / radius, p5.y / radius);
+        let (s_o, c_o) = (ratio, ((1.0 - ratio) * (1.0 + ratio)).sqrt());
+        let (s1, c1) = if branch.shoulder_second_root() {
+            (-(s_phi * c_o - c_phi * s_o), -(c_phi * c_o + s_phi * s_o))
+        } else {
+            (s_phi * c_o + c_phi * s_o, c_phi * c_o - s_phi * s_o)
+        };
+        let (x1, z1) = (Vector3::new(c1, s1, 0.0), Vector3::new(s1, -c1, 0.0));
+
+        let (zx, zy) = (x6.dot(&z1), y6.dot(&z1));
+        let s5_abs = (zx * zx + zy * zy).sqrt();
+        if s5_abs.is_nan() || s5_abs < NEAR_SINGULAR_SIN {
+            return None;
+        }
+        let c5 = z6.dot(&z1).clamp(-1.0, 1.0);
+        let (s6_pos, c6_pos) = (-zy / s5_abs, zx / s5_abs);
+        let negative = branch.wrist_negative();
+        let (s5, s6, c6) = if negative {
+            (-s5_abs, -s6_pos, -c6_pos)
+        } else {
+            (s5_abs, s6_pos, c6_pos)
+        };
+
+        let x4 = c5 * (c6 * x6 - s6 * y6) - s5 * z6;
+        let z4 = -s6 * x6 - c6 * y6;
+        let o4 = p5 - dh.d5 * z4;
+        let (x, y) = (o4.dot(&x1), o4.z - dh.d1);
+        let c3 = (x * x + y * y - dh.a2 * dh.a2 - dh.a3 * dh.a3) / (2.0 * dh.a2 * dh.a3);
+        if c3.is_nan() || c3.abs() >= 1.0 - SINGULAR_MARGIN {
+            return None; // out of reach (named by the careful solver) or at the elbow singularity
+        }
+        let s3_abs = ((1.0 - c3) * (1.0 + c3)).sqrt();
+        let s3 = if branch.elbow_negative() {
+            -s3_abs
+        } else {
+            s3_abs
+        };
+        let (k1, k2) = (dh.a2 + dh.a3 * c3, dh.a3 * s3);
+        let a = atan2_lanes(
+            [s1, s5_abs, -zy, x4.z, s3_abs, y * k1 - x * k2, 0.0, 0.0],
+            [c1, c5, zx, x4.dot(&x1), c3, x * k1 + y * k2, 1.0, 1.0],
+        );
+        let q6_pos = wrap_angle(a[2]);
+        let (q5, q6) = if negative {
+            (-a[1], wrap_angle(q6_pos + PI))
+        } else {
+            (a[1], q6_pos)
+        };
+        let q3 = if branch.elbow_negative() { -a[4] } else { a[4] };
+        let q4 = a[3] - a[5] - q3;
+        let q = [
+            wrap_angle(a[0]),
+            wrap_angle(a[5]),
+            q3,
+            wrap_angle(q4),
+            q5,
+            q6,
+        ];
+        if q.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        self.fk_check(pose, q).ok()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -252,6 +384,31 @@ mod tests {
     use crate::kinematics::Joints;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_one_branch_fast_path_agrees_with_the_careful_solver() {
+        let p = ur3e();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut fast = 0;
+        for _ in 0..5_000 {
+            let q: Joints = std::array::from_fn(|_| rng.random_range(-PI..PI));
+            let pose = p.fk(&q);
+            for b in Branch::ALL {
+                let careful = p.ik_branch_careful(&pose, b, q[5]);
+                let Some(got) = p.solve_one_branch_lanes(&pose, b) else {
+                    continue;
+                };
+                fast += 1;
+                let careful = careful.unwrap_or_else(|m| panic!("{q:?} {b}: fast found one, {m}"));
+                for k in 0..6 {
+                    assert!(wrap_angle(got[k] - careful[k]).abs() < 1e-11, "{q:?} {b}");
+                }
+                assert_eq!(p.solve_one_branch(&pose, b), Some(got));
+            }
+        }
+        // Most branches of random poses are regular and in reach.
+        assert!(fast > 20_000, "{fast}");
+    }
 
     #[test]
     fn the_fast_path_agrees_with_the_careful_solver() {

@@ -602,12 +602,25 @@ impl UrParams {
         branch: Branch,
         q6_hint: f64,
     ) -> Result<Joints, Miss> {
+        match self.solve_one_branch(pose, branch) {
+            Some(q) => Ok(q),
+            None => self.ik_branch_careful(pose, branch, q6_hint),
+        }
+    }
+
+    /// [`Self::ik_branch`] one step at a time, every singularity and miss handled.
+    pub(super) fn ik_branch_careful(
+        &self,
+        pose: &IsometryMatrix3<f64>,
+        branch: Branch,
+        q6_hint: f64,
+    ) -> Result<Joints, Miss> {
         let q1 = self.base_angles(pose)?[branch.shoulder_second_root() as usize];
         let sh = Self::shoulder(q1);
         let w = self.wrists(pose, &sh, q6_hint)?[branch.wrist_negative() as usize];
         let (w, pl) = self.planar_in_reach(pose, &sh, w)?;
         let q = self.assemble(&sh, &w, &pl, branch.elbow_negative())?;
-        self.checked(pose, q, &CheckTrig::of(&q))
+        self.fk_check(pose, q)
     }
 
     /// `q6` at the wrist singularity (`z6 = ±z1`), where `q6` and `q2+q3+q4` turn about one
