@@ -25,46 +25,74 @@ use super::Joints;
 /// by this much; the careful solver merges the coinciding branches there.
 const SINGULAR_MARGIN: f64 = 1e-9;
 
-impl UrParams {
-    /// The solutions of a regular pose, or `None` to defer to the careful solver.
-    #[inline]
-    pub(super) fn solve_branches(
-        &self,
-        pose: &IsometryMatrix3<f64>,
-        check: bool,
-    ) -> Option<Result<IkSolutions, Miss>> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F.
-                return unsafe { self.solve_branches_avx512(pose, check) };
+/// `pub(super) fn $name(&self, ..) -> $ret` running `self.$lanes(..)`, compiled for AVX-512 or
+/// AVX2 when the CPU has it (a wheel targets baseline x86-64), else as is.
+macro_rules! dispatch_by_cpu {
+    ($(#[$doc:meta])* fn $name:ident => $lanes:ident($($arg:ident: $ty:ty),*) -> $ret:ty) => {
+        $(#[$doc])*
+        #[inline]
+        pub(super) fn $name(&self, $($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f")]
+                unsafe fn avx512(p: &UrParams, $($arg: $ty),*) -> $ret {
+                    p.$lanes($($arg),*)
+                }
+                #[target_feature(enable = "avx2")]
+                unsafe fn avx2(p: &UrParams, $($arg: $ty),*) -> $ret {
+                    p.$lanes($($arg),*)
+                }
+                if is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has AVX-512F.
+                    return unsafe { avx512(self, $($arg),*) };
+                }
+                if is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2.
+                    return unsafe { avx2(self, $($arg),*) };
+                }
             }
-            if is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2.
-                return unsafe { self.solve_branches_avx2(pose, check) };
-            }
+            self.$lanes($($arg),*)
         }
-        self.solve_branches_lanes(pose, check)
+    };
+}
+
+impl UrParams {
+    dispatch_by_cpu! {
+        /// The solutions of a regular pose, or `None` to defer to the careful solver.
+        fn solve_branches => solve_branches_lanes(
+            pose: &IsometryMatrix3<f64>,
+            check: bool
+        ) -> Option<Result<IkSolutions, Miss>>
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn solve_branches_avx512(
-        &self,
-        pose: &IsometryMatrix3<f64>,
-        check: bool,
-    ) -> Option<Result<IkSolutions, Miss>> {
-        self.solve_branches_lanes(pose, check)
+    dispatch_by_cpu! {
+        /// The FK-checked solution of a regular pose on one branch, or `None` to defer to the
+        /// careful solver (which also names every miss).
+        fn solve_one_branch => solve_one_branch_lanes(
+            pose: &IsometryMatrix3<f64>,
+            branch: Branch
+        ) -> Option<Joints>
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn solve_branches_avx2(
-        &self,
-        pose: &IsometryMatrix3<f64>,
-        check: bool,
-    ) -> Option<Result<IkSolutions, Miss>> {
-        self.solve_branches_lanes(pose, check)
+    /// `(sin q1, cos q1)` of both base-angle roots (`q1 = φ + o`, `φ + π − o`, `sin o = d4/r`)
+    /// for wrist point `p5`, straight from its coordinates; `None` on or near the shoulder
+    /// singularity.
+    #[inline(always)]
+    fn base_sines(&self, p5: &Vector3<f64>) -> Option<[(f64, f64); 2]> {
+        let radius = (p5.x * p5.x + p5.y * p5.y).sqrt();
+        if !(radius.is_finite() && radius > 1e-12) {
+            return None;
+        }
+        let ratio = self.dh.d4 / radius;
+        if ratio.abs() >= 1.0 - SINGULAR_MARGIN {
+            return None;
+        }
+        let (c_phi, s_phi) = (p5.x / radius, p5.y / radius);
+        let (s_o, c_o) = (ratio, ((1.0 - ratio) * (1.0 + ratio)).sqrt());
+        Some([
+            (s_phi * c_o + c_phi * s_o, c_phi * c_o - s_phi * s_o),
+            (-(s_phi * c_o - c_phi * s_o), -(c_phi * c_o + s_phi * s_o)),
+        ])
     }
 
     /// Lane layout: shoulder root `r` (0, 1), wrist sign `w`, elbow sign `e`; the pair index
@@ -81,21 +109,7 @@ impl UrParams {
         let p = pose.translation.vector;
         let p5 = p - dh.d6 * z6;
 
-        // Base angles: q1 = φ + o and φ + π − o, with sin o = d4/r; their sines directly.
-        let radius = (p5.x * p5.x + p5.y * p5.y).sqrt();
-        if !(radius.is_finite() && radius > 1e-12) {
-            return None;
-        }
-        let ratio = dh.d4 / radius;
-        if ratio.abs() >= 1.0 - SINGULAR_MARGIN {
-            return None;
-        }
-        let (c_phi, s_phi) = (p5.x / radius, p5.y / radius);
-        let (s_o, c_o) = (ratio, ((1.0 - ratio) * (1.0 + ratio)).sqrt());
-        let sc1 = [
-            (s_phi * c_o + c_phi * s_o, c_phi * c_o - s_phi * s_o),
-            (-(s_phi * c_o - c_phi * s_o), -(c_phi * c_o + s_phi * s_o)),
-        ];
+        let sc1 = self.base_sines(&p5)?;
         let x1 = sc1.map(|(s, c)| Vector3::new(c, s, 0.0));
         let z1 = sc1.map(|(s, c)| Vector3::new(s, -c, 0.0));
 
@@ -250,48 +264,6 @@ impl UrParams {
 }
 
 impl UrParams {
-    /// The FK-checked solution of a regular pose on one branch, or `None` to defer to the
-    /// careful solver (which also names every miss).
-    #[inline]
-    pub(super) fn solve_one_branch(
-        &self,
-        pose: &IsometryMatrix3<f64>,
-        branch: Branch,
-    ) -> Option<Joints> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F.
-                return unsafe { self.solve_one_branch_avx512(pose, branch) };
-            }
-            if is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2.
-                return unsafe { self.solve_one_branch_avx2(pose, branch) };
-            }
-        }
-        self.solve_one_branch_lanes(pose, branch)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn solve_one_branch_avx512(
-        &self,
-        pose: &IsometryMatrix3<f64>,
-        branch: Branch,
-    ) -> Option<Joints> {
-        self.solve_one_branch_lanes(pose, branch)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn solve_one_branch_avx2(
-        &self,
-        pose: &IsometryMatrix3<f64>,
-        branch: Branch,
-    ) -> Option<Joints> {
-        self.solve_one_branch_lanes(pose, branch)
-    }
-
     /// One branch of [`Self::solve_branches_lanes`]: every sine is derived algebraically, so
     /// the six angles are only needed for the answer and come from one batch of `atan2`.
     #[inline(always)]
@@ -304,21 +276,7 @@ impl UrParams {
         let rot = pose.rotation.matrix();
         let (x6, y6, z6) = (rot.column(0), rot.column(1), rot.column(2));
         let p5 = pose.translation.vector - dh.d6 * z6;
-        let radius = (p5.x * p5.x + p5.y * p5.y).sqrt();
-        if !(radius.is_finite() && radius > 1e-12) {
-            return None;
-        }
-        let ratio = dh.d4 / radius;
-        if ratio.abs() >= 1.0 - SINGULAR_MARGIN {
-            return None;
-        }
-        let (c_phi, s_phi) = (p5.x / radius, p5.y / radius);
-        let (s_o, c_o) = (ratio, ((1.0 - ratio) * (1.0 + ratio)).sqrt());
-        let (s1, c1) = if branch.shoulder_second_root() {
-            (-(s_phi * c_o - c_phi * s_o), -(c_phi * c_o + s_phi * s_o))
-        } else {
-            (s_phi * c_o + c_phi * s_o, c_phi * c_o - s_phi * s_o)
-        };
+        let (s1, c1) = self.base_sines(&p5)?[branch.shoulder_second_root() as usize];
         let (x1, z1) = (Vector3::new(c1, s1, 0.0), Vector3::new(s1, -c1, 0.0));
 
         let (zx, zy) = (x6.dot(&z1), y6.dot(&z1));
