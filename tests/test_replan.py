@@ -9,8 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from backstroke import UR3e, sim  # noqa: F401  (headless GL before MuJoCo renders)
-from backstroke.replan import ReplanConfig, Replanner, splice
+from backstroke import InputError, UR3e, _core, sim  # noqa: F401  (GL before MuJoCo)
+from backstroke.replan import ReplanConfig, Replanner, _tukey_fit, splice
 from backstroke.sim.back import BackSurface
 from backstroke.sim.breathing import Breathing
 from backstroke.sim.depth_camera import DepthCamera
@@ -64,6 +64,24 @@ def rig():  # type: ignore[no-untyped-def]
                                                                 -2.83)))[0]
     yield scene, data, cam, rp, frame, q0
     cam.close()
+
+
+def test_offset_fit_drops_outliers_and_refuses_nan() -> None:
+    rng = np.random.default_rng(1)
+    s = np.linspace(-0.15, 0.15, 80)
+    r = 0.003 - 0.02 * s + rng.normal(0, 3e-4, s.size)
+    r[[5, 40, 41]] += 0.02  # the arm's edge, a hand
+    a, b, inliers, res = _tukey_fit(s, r)
+    np.testing.assert_allclose([a, b], [0.003, -0.02], atol=3e-4)
+    assert not inliers[[5, 40, 41]].any() and inliers.sum() >= 74
+    np.testing.assert_allclose(res, r - a - b * s, atol=1e-15)
+    r[10] = np.nan
+    a, b, inliers, _ = _tukey_fit(s, r)
+    assert math.isnan(a) and not inliers.any()  # no frame passes the gates on it
+    with pytest.raises(InputError, match="min_scale_m"):
+        _core.fit_robust_line(s, r, 4, -1.0)
+    with pytest.raises(InputError, match="r_m"):
+        _core.fit_robust_line(s, r[:-1], 4, 5e-4)
 
 
 def test_stroke_poses_match_plan_stroke(rig) -> None:  # type: ignore[no-untyped-def]
