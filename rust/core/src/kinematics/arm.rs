@@ -243,32 +243,27 @@ impl UrArm {
         near: &Joints,
     ) -> Result<IkSolutions> {
         // Every joint of every solution moved to its turn nearest `near` in one branch-free
-        // pass; only a solution with a joint outside its limits takes the slow search.
+        // pass; only when some joint is then outside its limits does the per-joint search run
+        // (which gives the same nearest turn wherever that is inside).
         let limits = &self.params.limits;
         let mut nearest_turn = [[0.0; 6]; MAX_SOLUTIONS];
-        let mut inside = [true; MAX_SOLUTIONS];
+        let mut all_inside = true;
         for (i, q) in sols.joints().iter().enumerate() {
-            (nearest_turn[i], inside[i]) = nearest_turns(q, near, limits);
+            let inside;
+            (nearest_turn[i], inside) = nearest_turns(q, near, limits);
+            all_inside &= inside;
         }
-        let n = sols.len();
-        if inside[..n].iter().all(|&ok| ok) {
+        if all_inside {
+            let n = sols.len();
             sols.joints_mut().copy_from_slice(&nearest_turn[..n]);
             return Ok(sols);
         }
         let mut broken = None;
-        let mut i = 0;
-        sols.retain(|_, q| {
-            i += 1;
-            if inside[i - 1] {
-                *q = nearest_turn[i - 1];
-                return true;
-            }
-            match fit_to_limits(q, near, limits) {
-                Ok(()) => true,
-                Err(j) => {
-                    broken.get_or_insert((j, q[j]));
-                    false
-                }
+        sols.retain(|_, q| match fit_to_limits(q, near, limits) {
+            Ok(()) => true,
+            Err(j) => {
+                broken.get_or_insert((j, q[j]));
+                false
             }
         });
         match broken {

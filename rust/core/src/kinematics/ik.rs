@@ -274,16 +274,6 @@ pub fn pose_error(a: &IsometryMatrix3<f64>, b: &IsometryMatrix3<f64>) -> f64 {
     }
 }
 
-/// `Ok(q)` when its FK missed the pose by at most [`FK_CHECK_TOLERANCE`].
-#[inline]
-fn passes_check(q: Joints, error: f64) -> Result<Joints, Miss> {
-    if error <= FK_CHECK_TOLERANCE {
-        Ok(q)
-    } else {
-        Err(Miss::FkCheck { error })
-    }
-}
-
 /// `cos` of an angle known up to rounding, clamped into [−1, 1]; `None` beyond the slack.
 #[inline]
 fn clamp_unit(c: f64) -> Option<f64> {
@@ -312,24 +302,6 @@ struct Wrist {
     q6: f64,
     s6: f64,
     c6: f64,
-}
-
-/// `(sin, cos)` of the returned `q1`, `q5`, `q6` of a shoulder/wrist pair, for the FK check.
-struct CheckTrig {
-    sc1: (f64, f64),
-    sc5: (f64, f64),
-    sc6: (f64, f64),
-}
-
-impl CheckTrig {
-    #[inline]
-    fn of(q: &Joints) -> Self {
-        Self {
-            sc1: sin_cos(q[0]),
-            sc5: sin_cos(q[4]),
-            sc6: sin_cos(q[5]),
-        }
-    }
 }
 
 /// The planar two-link problem: orientation sum, wrist 1 in the arm plane, and `|q3|`.
@@ -689,21 +661,6 @@ impl UrParams {
         Ok(wrap_angle(q6_of(beta + gamma)))
     }
 
-    /// `Ok(q)` if the FK of `q` reproduces `pose`. `trig`: `(sin, cos)` of `q1`, `q5`, `q6`,
-    /// computed once per shoulder/wrist pair and shared by its elbow siblings.
-    #[inline]
-    fn checked(
-        &self,
-        pose: &IsometryMatrix3<f64>,
-        q: Joints,
-        trig: &CheckTrig,
-    ) -> Result<Joints, Miss> {
-        passes_check(
-            q,
-            pose_error(&self.fk_with(&q, trig.sc1, trig.sc5, trig.sc6), pose),
-        )
-    }
-
     /// Every solution of a flange pose (angles in (−π, π], before joint limits), each
     /// FK-checked, duplicates at singularities merged. `Err` names why there is none: the
     /// first reason met, in branch order.
@@ -724,7 +681,12 @@ impl UrParams {
     /// `Ok(q)` if the FK of `q` reproduces the flange pose.
     #[inline]
     pub(crate) fn fk_check(&self, pose: &IsometryMatrix3<f64>, q: Joints) -> Result<Joints, Miss> {
-        passes_check(q, pose_error(&self.fk(&q), pose))
+        let error = pose_error(&self.fk(&q), pose);
+        if error <= FK_CHECK_TOLERANCE {
+            Ok(q)
+        } else {
+            Err(Miss::FkCheck { error })
+        }
     }
 
     /// The eight-lane fast path ([`super::branches`]) for a regular pose, else
@@ -782,20 +744,13 @@ impl UrParams {
                     }
                 };
                 let elbows_merge = pl.q3 < DUPLICATE_RAD || PI - pl.q3 < DUPLICATE_RAD;
-                let mut trig: Option<CheckTrig> = None;
                 for elbow_negative in [false, true] {
                     if elbow_negative && elbows_merge {
                         break;
                     }
                     let branch = Branch::new(root == 1, wi == 1, elbow_negative);
-                    match self.assemble(&sh, &w, &pl, elbow_negative).and_then(|q| {
-                        if !check {
-                            return Ok(q);
-                        }
-                        // Elbow siblings share q1, q5, q6 exactly: their sines once.
-                        let t = trig.get_or_insert_with(|| CheckTrig::of(&q));
-                        self.checked(pose, q, t)
-                    }) {
+                    let q = self.assemble(&sh, &w, &pl, elbow_negative);
+                    match q.and_then(|q| if check { self.fk_check(pose, q) } else { Ok(q) }) {
                         Ok(q) => out.push(branch, q),
                         Err(m) => {
                             first_miss.get_or_insert(m);

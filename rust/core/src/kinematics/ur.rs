@@ -12,7 +12,7 @@
 use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Rotation3, Translation3, Vector3};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-use super::trig::{sin_cos, sin_cos_lanes};
+use super::trig::sin_cos_lanes;
 use super::Joints;
 use crate::error::{Error, Result};
 
@@ -283,27 +283,6 @@ impl UrParams {
             sc5: (s[4], c[4]),
             sc6: (s[5], c[5]),
         })
-    }
-
-    /// [`Self::fk`] with `(sin, cos)` of `q1`, `q5` and `q6` given: the IK checks its
-    /// solutions, which share these angles between branches, without recomputing them.
-    #[inline]
-    pub(crate) fn fk_with(
-        &self,
-        q: &Joints,
-        sc1: (f64, f64),
-        sc5: (f64, f64),
-        sc6: (f64, f64),
-    ) -> IsometryMatrix3<f64> {
-        let trig = FkTrig {
-            sc1,
-            sc2: sin_cos(q[1]),
-            sc23: sin_cos(q[1] + q[2]),
-            sc234: sin_cos(q[1] + q[2] + q[3]),
-            sc5,
-            sc6,
-        };
-        self.fk_trig(&trig)
     }
 
     /// The flange pose from the sines and cosines of the angles it depends on.
