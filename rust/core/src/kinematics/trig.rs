@@ -1,64 +1,27 @@
 //! `sin`/`cos` of one angle together and `atan2`, for the kinematics' hot loops (the library
-//! calls dominate an IK solve otherwise). Accurate to a few ulp, so FK checks at 1e-9 are
-//! unaffected.
+//! calls dominate an IK solve otherwise), one at a time or `N` in lanes the compiler
+//! vectorises. Accurate to a few ulp, so FK checks at 1e-9 are unaffected.
 //!
 //! `sin_cos` reduction: `x = k·π/2 + r` with `|r| ≤ π/4`, π/2 split into three parts (33, 33 and 53
 //! significant bits) so `k·P1` and `k·P2` are exact for `|k| < 2^20`; then Taylor series in
 //! `r` (through `r^15` for sin, `r^16` for cos; truncation below 5e-17 on `|r| ≤ π/4`).
-
 //!
-//! `atan2`: octant reduction to `t ∈ [0, 1]`, then `atan t = atan(i/8) + atan u` with
-//! `u = (t − i/8)/(1 + t·i/8)`, `|u| ≤ 1/16`, and the Taylor series of `atan u` through `u^13`.
+//! `atan2`: reduction to `t = min/max ∈ [0, 1]`, then `u = (t−1)/(t+1)` above 0.66, and a
+//! degree-4/5 rational approximation of `atan u` on `|u| ≤ 0.66` (the classic Cephes
+//! coefficients).
 
 use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, FRAC_PI_4, PI};
 
-/// atan(i/8), i = 0..=8.
-const ATAN_TABLE: [f64; 9] = [
-    0.0,
-    0.124_354_994_546_761_44,
-    0.244_978_663_126_864_14,
-    0.358_770_670_270_572_25,
-    0.463_647_609_000_806_1,
-    0.558_599_315_343_562_4,
-    0.643_501_108_793_284_4,
-    0.718_829_999_621_624_5,
-    std::f64::consts::FRAC_PI_4,
-];
-
-/// `atan2(y, x)` in (−π, π], as the standard library's (0 for `(0, 0)`).
+/// `atan2(y, x)` in (−π, π], as the standard library's (0 for `(0, 0)`): one lane of
+/// [`atan2_lanes`].
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
-    let (ay, ax) = (y.abs(), x.abs());
-    if !(ay.is_finite() && ax.is_finite()) {
-        return y.atan2(x);
-    }
-    if ax == 0.0 && ay == 0.0 {
-        return y.atan2(x);
-    }
-    let swap = ay > ax;
-    let t = if swap { ax / ay } else { ay / ax };
-    let i = (t * 8.0 + 0.5) as usize; // t ≥ 0: truncation rounds (no libm call)
-    let c = i as f64 * 0.125;
-    let u = (t - c) / (1.0 + t * c);
-    let u2 = u * u;
-    let series = u
-        * (1.0
-            + u2 * (-1.0 / 3.0
-                + u2 * (1.0 / 5.0
-                    + u2 * (-1.0 / 7.0 + u2 * (1.0 / 9.0 + u2 * (-1.0 / 11.0 + u2 / 13.0))))));
-    let mut a = ATAN_TABLE[i] + series;
-    if swap {
-        a = FRAC_PI_2 - a;
-    }
-    if x.is_sign_negative() {
-        a = PI - a;
-    }
-    if y.is_sign_negative() {
-        -a
-    } else {
-        a
-    }
+    atan2_lanes([y], [x])[0]
 }
+
+/// Adding 1.5·2⁵² to a double below 2⁵¹ in magnitude rounds it to an integer (ties to even),
+/// left in the low mantissa bits.
+const ROUNDING_MAGIC: f64 = 6_755_399_441_055_744.0;
 
 const P1: f64 = 1.570_796_326_734_125_6;
 const P2: f64 = 6.077_100_506_303_966e-11;
@@ -99,13 +62,12 @@ pub fn round_to_int(v: f64) -> i64 {
     }
 }
 
-/// `v` rounded to the nearest integer (ties to even), without a branch on its sign: adding
-/// 1.5·2⁵² leaves no fraction bits. Values that large are integers already.
+/// `v` rounded to the nearest integer (ties to even), without a branch on its sign (see
+/// [`ROUNDING_MAGIC`]). Values beyond 2⁵¹ are integers already.
 #[inline(always)]
 pub fn round_nearest(v: f64) -> f64 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
     if v.abs() < 2_251_799_813_685_248.0 {
-        (v + MAGIC) - MAGIC
+        (v + ROUNDING_MAGIC) - ROUNDING_MAGIC
     } else {
         v
     }
@@ -143,10 +105,8 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
 }
 
-/// `atan2` of `N` pairs at once, branch-free so the compiler vectorises it: three-way
-/// reduction (swap to `t = min/max ≤ 1`, then `u = (t−1)/(t+1)` above 0.66) and a degree-4/5
-/// rational approximation of `atan u` on `|u| ≤ 0.66` (the classic Cephes coefficients).
-/// Non-finite inputs go to the standard library.
+/// `atan2` of `N` pairs at once, branch-free so the compiler vectorises it (see the module
+/// notes). Non-finite inputs go to the standard library.
 #[inline(always)]
 pub fn atan2_lanes<const N: usize>(y: [f64; N], x: [f64; N]) -> [f64; N] {
     let mut out = [0.0; N];
@@ -211,14 +171,12 @@ const ATAN_Q: [f64; 5] = [
 /// the standard library.
 #[inline(always)]
 pub fn sin_cos_lanes<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
-    // Adding 1.5·2⁵² rounds to an integer, left in the low mantissa bits.
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
     let (mut sin, mut cos) = ([0.0; N], [0.0; N]);
     let mut special = false;
     for i in 0..N {
         special |= x[i].is_nan() || x[i].abs() >= FAST_RANGE;
-        let shifted = x[i] * FRAC_2_PI + MAGIC;
-        let k = shifted - MAGIC;
+        let shifted = x[i] * FRAC_2_PI + ROUNDING_MAGIC;
+        let k = shifted - ROUNDING_MAGIC;
         let quadrant = shifted.to_bits();
         let (s, c) = reduced_sin_cos(x[i], k);
         // Odd quadrants swap sin and cos; quadrants 2, 3 negate sin; 1, 2 negate cos.
