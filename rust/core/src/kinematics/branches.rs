@@ -17,13 +17,113 @@ use super::ik::{
     pose_error, Branch, IkSolutions, Miss, BOUNDARY_SLACK, FK_CHECK_TOLERANCE, NEAR_SINGULAR_SIN,
 };
 use super::trig::{atan2_lanes, sin_cos_lanes};
-use super::ur::{FkTrig, UrParams};
+use super::ur::{Dh, FkTrig, UrParams};
 use super::wrap_angle;
 use super::Joints;
 
 /// The fast path keeps off the shoulder singularity (`d4/r → 1`) and the elbow's (`|cos q3| → 1`)
 /// by this much; the careful solver merges the coinciding branches there.
 const SINGULAR_MARGIN: f64 = 1e-9;
+
+/// The flange axes of a pose and its wrist point `p5 = p − d6·z6` (base frame).
+struct Flange {
+    x6: Vector3<f64>,
+    y6: Vector3<f64>,
+    z6: Vector3<f64>,
+    p5: Vector3<f64>,
+}
+
+impl Flange {
+    #[inline(always)]
+    fn of(pose: &IsometryMatrix3<f64>, d6: f64) -> Self {
+        let rot = pose.rotation.matrix();
+        let (x6, y6, z6) = (
+            rot.column(0).into_owned(),
+            rot.column(1).into_owned(),
+            rot.column(2).into_owned(),
+        );
+        Self {
+            x6,
+            y6,
+            z6,
+            p5: pose.translation.vector - d6 * z6,
+        }
+    }
+}
+
+/// The joint-2 axis `z1` of one base root seen from the flange: `(zx, zy, c5)` =
+/// `(sin q5 cos q6, −sin q5 sin q6, cos q5)` of the positive wrist, and `s5 = |sin q5|`.
+#[derive(Clone, Copy)]
+struct WristView {
+    zx: f64,
+    zy: f64,
+    s5: f64,
+    c5: f64,
+}
+
+impl WristView {
+    /// `None` on or near the wrist singularity.
+    #[inline(always)]
+    fn of(f: &Flange, z1: &Vector3<f64>) -> Option<Self> {
+        let (zx, zy) = (f.x6.dot(z1), f.y6.dot(z1));
+        let s5 = (zx * zx + zy * zy).sqrt();
+        if s5.is_nan() || s5 < NEAR_SINGULAR_SIN {
+            return None;
+        }
+        let c5 = f.z6.dot(z1).clamp(-1.0, 1.0);
+        Some(Self { zx, zy, s5, c5 })
+    }
+
+    /// `(sin q5, sin q6, cos q6)` of the positive or negative wrist (q5 → −q5 turns q6 by π).
+    #[inline(always)]
+    fn sines(&self, negative: bool) -> (f64, f64, f64) {
+        let (s6, c6) = (-self.zy / self.s5, self.zx / self.s5);
+        if negative {
+            (-self.s5, -s6, -c6)
+        } else {
+            (self.s5, s6, c6)
+        }
+    }
+}
+
+/// `(q5, q6)` from `atan2(|sin q5|, cos q5)` and `atan2(−zy, zx)` for the positive or
+/// negative wrist.
+#[inline(always)]
+fn wrist_angles(q5_positive: f64, q6_atan2: f64, negative: bool) -> (f64, f64) {
+    let q6 = wrap_angle(q6_atan2);
+    if negative {
+        (-q5_positive, wrap_angle(q6 + PI))
+    } else {
+        (q5_positive, q6)
+    }
+}
+
+/// The planar two-link problem of one (base root, wrist sign) pair: the wrist-1 x axis in the
+/// arm plane (`x4_z`, `x4_x1`, for `q2+q3+q4`), wrist 1 in the arm plane (`x`, `y`) and
+/// `cos q3`.
+#[derive(Clone, Copy, Default)]
+struct PairPlanar {
+    x4_z: f64,
+    x4_x1: f64,
+    x: f64,
+    y: f64,
+    c3: f64,
+}
+
+impl PairPlanar {
+    #[inline(always)]
+    fn s3_abs(&self) -> f64 {
+        ((1.0 - self.c3) * (1.0 + self.c3)).sqrt()
+    }
+
+    /// `(y, x)` of `atan2` for `q2`: `(x, y) = R(q2)·(k1, k2)` of the two-link arm, given
+    /// `sin q3` with its elbow sign.
+    #[inline(always)]
+    fn q2_atan2_args(&self, dh: &Dh, s3: f64) -> (f64, f64) {
+        let (k1, k2) = (dh.a2 + dh.a3 * self.c3, dh.a3 * s3);
+        (self.y * k1 - self.x * k2, self.x * k1 + self.y * k2)
+    }
+}
 
 /// `pub(super) fn $name(&self, ..) -> $ret` running `self.$lanes(..)`, compiled for AVX-512 or
 /// AVX2 when the CPU has it (a wheel targets baseline x86-64), else as is.
@@ -74,6 +174,30 @@ impl UrParams {
         ) -> Option<Joints>
     }
 
+    /// [`PairPlanar`] of one base root (`x1`) and wrist sign.
+    #[inline(always)]
+    fn pair_planar(
+        &self,
+        f: &Flange,
+        x1: &Vector3<f64>,
+        wrist: &WristView,
+        negative: bool,
+    ) -> PairPlanar {
+        let dh = &self.dh;
+        let (s5, s6, c6) = wrist.sines(negative);
+        let x4 = wrist.c5 * (c6 * f.x6 - s6 * f.y6) - s5 * f.z6;
+        let z4 = -s6 * f.x6 - c6 * f.y6;
+        let o4 = f.p5 - dh.d5 * z4;
+        let (x, y) = (o4.dot(x1), o4.z - dh.d1);
+        PairPlanar {
+            x4_z: x4.z,
+            x4_x1: x4.dot(x1),
+            x,
+            y,
+            c3: (x * x + y * y - dh.a2 * dh.a2 - dh.a3 * dh.a3) / (2.0 * dh.a2 * dh.a3),
+        }
+    }
+
     /// `(sin q1, cos q1)` of both base-angle roots (`q1 = φ + o`, `φ + π − o`, `sin o = d4/r`)
     /// for wrist point `p5`, straight from its coordinates; `None` on or near the shoulder
     /// singularity.
@@ -104,102 +228,70 @@ impl UrParams {
         check: bool,
     ) -> Option<Result<IkSolutions, Miss>> {
         let dh = &self.dh;
-        let rot = pose.rotation.matrix();
-        let (x6, y6, z6) = (rot.column(0), rot.column(1), rot.column(2));
-        let p = pose.translation.vector;
-        let p5 = p - dh.d6 * z6;
-
-        let sc1 = self.base_sines(&p5)?;
+        let f = Flange::of(pose, dh.d6);
+        let sc1 = self.base_sines(&f.p5)?;
         let x1 = sc1.map(|(s, c)| Vector3::new(c, s, 0.0));
         let z1 = sc1.map(|(s, c)| Vector3::new(s, -c, 0.0));
-
-        // Wrist: z1 seen from the flange is (sin q5 cos q6, −sin q5 sin q6, cos q5).
-        // Per root: |sin q5|, cos q5, and the (x, y) of z1 in the flange frame.
-        let mut sc5_root = [(0.0, 0.0); 2];
-        let mut zxy = [(0.0, 0.0); 2];
-        for r in 0..2 {
-            let (zx, zy) = (x6.dot(&z1[r]), y6.dot(&z1[r]));
-            let s5 = (zx * zx + zy * zy).sqrt();
-            if s5.is_nan() || s5 < NEAR_SINGULAR_SIN {
-                return None;
-            }
-            sc5_root[r] = (s5, z6.dot(&z1[r]).clamp(-1.0, 1.0));
-            zxy[r] = (zx, zy);
-        }
-        let [(s5_0, c5_0), (s5_1, c5_1)] = sc5_root;
+        let wrist = [WristView::of(&f, &z1[0])?, WristView::of(&f, &z1[1])?];
         let a = atan2_lanes(
             [
-                sc1[0].0, sc1[1].0, s5_0, s5_1, -zxy[0].1, -zxy[1].1, 0.0, 0.0,
+                sc1[0].0,
+                sc1[1].0,
+                wrist[0].s5,
+                wrist[1].s5,
+                -wrist[0].zy,
+                -wrist[1].zy,
+                0.0,
+                0.0,
             ],
-            [sc1[0].1, sc1[1].1, c5_0, c5_1, zxy[0].0, zxy[1].0, 1.0, 1.0],
+            [
+                sc1[0].1,
+                sc1[1].1,
+                wrist[0].c5,
+                wrist[1].c5,
+                wrist[0].zx,
+                wrist[1].zx,
+                1.0,
+                1.0,
+            ],
         );
         // Wrapped as the careful solver's are: atan2 gives −π where UR keeps +π.
         let q1 = [wrap_angle(a[0]), wrap_angle(a[1])];
 
-        // Per pair j: q5, q6 and their sines (q5 → −q5 turns q6 by π).
+        // Per pair j = 2·root + (wrist negative): q5, q6, and the planar two-link problem.
         let mut q5 = [0.0; 4];
         let mut q6 = [0.0; 4];
-        let mut s5 = [0.0; 4];
-        let mut c5 = [0.0; 4];
-        let mut s6 = [0.0; 4];
-        let mut c6 = [0.0; 4];
-        for r in 0..2 {
-            let (s, c) = sc5_root[r];
-            let (zx, zy) = zxy[r];
-            let (sin6, cos6) = (-zy / s, zx / s);
-            let q6p = wrap_angle(a[4 + r]);
-            (q5[2 * r], q6[2 * r]) = (a[2 + r], q6p);
-            (s5[2 * r], c5[2 * r], s6[2 * r], c6[2 * r]) = (s, c, sin6, cos6);
-            (q5[2 * r + 1], q6[2 * r + 1]) = (-a[2 + r], wrap_angle(q6p + PI));
-            (s5[2 * r + 1], c5[2 * r + 1]) = (-s, c);
-            (s6[2 * r + 1], c6[2 * r + 1]) = (-sin6, -cos6);
-        }
-
-        // Planar two-link problem per pair.
         let mut reach_ok = [false; 4];
-        let mut plane = [(0.0, 0.0); 4];
-        let mut cos3 = [0.0; 4];
-        let mut sin3 = [0.0; 4];
+        let mut pairs = [PairPlanar::default(); 4];
         let (mut y_b, mut x_b) = ([0.0; 8], [1.0; 8]);
         for j in 0..4 {
-            let r = j / 2;
-            let x4 = c5[j] * (c6[j] * x6 - s6[j] * y6) - s5[j] * z6;
-            let z4 = -s6[j] * x6 - c6[j] * y6;
-            let o4 = p5 - dh.d5 * z4;
-            (y_b[j], x_b[j]) = (x4.z, x4.dot(&x1[r]));
-            let (x, y) = (o4.dot(&x1[r]), o4.z - dh.d1);
-            let c3 = (x * x + y * y - dh.a2 * dh.a2 - dh.a3 * dh.a3) / (2.0 * dh.a2 * dh.a3);
-            if c3.abs() > 1.0 + BOUNDARY_SLACK {
+            let (r, negative) = (j / 2, j % 2 == 1);
+            (q5[j], q6[j]) = wrist_angles(a[2 + r], a[4 + r], negative);
+            let pl = self.pair_planar(&f, &x1[r], &wrist[r], negative);
+            (y_b[j], x_b[j]) = (pl.x4_z, pl.x4_x1);
+            if pl.c3.abs() > 1.0 + BOUNDARY_SLACK {
                 continue; // this pair is out of reach
             }
-            if c3.abs() >= 1.0 - SINGULAR_MARGIN {
+            if pl.c3.abs() >= 1.0 - SINGULAR_MARGIN {
                 return None;
             }
-            let s3 = ((1.0 - c3) * (1.0 + c3)).sqrt();
             reach_ok[j] = true;
-            plane[j] = (x, y);
-            (cos3[j], sin3[j]) = (c3, s3);
-            (y_b[4 + j], x_b[4 + j]) = (s3, c3);
+            pairs[j] = pl;
+            (y_b[4 + j], x_b[4 + j]) = (pl.s3_abs(), pl.c3);
         }
         if !reach_ok.iter().any(|&ok| ok) {
             return None; // the careful solver names why nothing reaches
         }
         let b = atan2_lanes(y_b, x_b);
 
-        // q2 per branch: (x, y) = R(q2)·(k1, k2) of the two-link arm.
+        // q2 per branch, from the two-link arm's elbow sign.
         let (mut y_c, mut x_c) = ([0.0; 8], [1.0; 8]);
         let mut q3 = [0.0; 8];
         for i in 0..8 {
-            let (j, negative) = (i / 2, i % 2 == 1);
-            let (x, y) = plane[j];
-            let (q, s3) = if negative {
-                (-b[4 + j], -sin3[j])
-            } else {
-                (b[4 + j], sin3[j])
-            };
-            let (k1, k2) = (dh.a2 + dh.a3 * cos3[j], dh.a3 * s3);
-            (y_c[i], x_c[i]) = (y * k1 - x * k2, x * k1 + y * k2);
-            q3[i] = q;
+            let (j, elbow_negative) = (i / 2, i % 2 == 1);
+            let s3 = pairs[j].s3_abs();
+            (y_c[i], x_c[i]) = pairs[j].q2_atan2_args(dh, if elbow_negative { -s3 } else { s3 });
+            q3[i] = if elbow_negative { -b[4 + j] } else { b[4 + j] };
         }
         let q2 = atan2_lanes(y_c, x_c);
 
@@ -261,9 +353,7 @@ impl UrParams {
         }
         Some(Ok(out))
     }
-}
 
-impl UrParams {
     /// One branch of [`Self::solve_branches_lanes`]: every sine is derived algebraically, so
     /// the six angles are only needed for the answer and come from one batch of `atan2`.
     #[inline(always)]
@@ -273,51 +363,26 @@ impl UrParams {
         branch: Branch,
     ) -> Option<Joints> {
         let dh = &self.dh;
-        let rot = pose.rotation.matrix();
-        let (x6, y6, z6) = (rot.column(0), rot.column(1), rot.column(2));
-        let p5 = pose.translation.vector - dh.d6 * z6;
-        let (s1, c1) = self.base_sines(&p5)?[branch.shoulder_second_root() as usize];
+        let f = Flange::of(pose, dh.d6);
+        let (s1, c1) = self.base_sines(&f.p5)?[branch.shoulder_second_root() as usize];
         let (x1, z1) = (Vector3::new(c1, s1, 0.0), Vector3::new(s1, -c1, 0.0));
-
-        let (zx, zy) = (x6.dot(&z1), y6.dot(&z1));
-        let s5_abs = (zx * zx + zy * zy).sqrt();
-        if s5_abs.is_nan() || s5_abs < NEAR_SINGULAR_SIN {
-            return None;
-        }
-        let c5 = z6.dot(&z1).clamp(-1.0, 1.0);
-        let (s6_pos, c6_pos) = (-zy / s5_abs, zx / s5_abs);
-        let negative = branch.wrist_negative();
-        let (s5, s6, c6) = if negative {
-            (-s5_abs, -s6_pos, -c6_pos)
-        } else {
-            (s5_abs, s6_pos, c6_pos)
-        };
-
-        let x4 = c5 * (c6 * x6 - s6 * y6) - s5 * z6;
-        let z4 = -s6 * x6 - c6 * y6;
-        let o4 = p5 - dh.d5 * z4;
-        let (x, y) = (o4.dot(&x1), o4.z - dh.d1);
-        let c3 = (x * x + y * y - dh.a2 * dh.a2 - dh.a3 * dh.a3) / (2.0 * dh.a2 * dh.a3);
-        if c3.is_nan() || c3.abs() >= 1.0 - SINGULAR_MARGIN {
+        let wrist = WristView::of(&f, &z1)?;
+        let pl = self.pair_planar(&f, &x1, &wrist, branch.wrist_negative());
+        if pl.c3.is_nan() || pl.c3.abs() >= 1.0 - SINGULAR_MARGIN {
             return None; // out of reach (named by the careful solver) or at the elbow singularity
         }
-        let s3_abs = ((1.0 - c3) * (1.0 + c3)).sqrt();
+        let s3_abs = pl.s3_abs();
         let s3 = if branch.elbow_negative() {
             -s3_abs
         } else {
             s3_abs
         };
-        let (k1, k2) = (dh.a2 + dh.a3 * c3, dh.a3 * s3);
+        let (y2, x2) = pl.q2_atan2_args(dh, s3);
         let a = atan2_lanes(
-            [s1, s5_abs, -zy, x4.z, s3_abs, y * k1 - x * k2, 0.0, 0.0],
-            [c1, c5, zx, x4.dot(&x1), c3, x * k1 + y * k2, 1.0, 1.0],
+            [s1, wrist.s5, -wrist.zy, pl.x4_z, s3_abs, y2, 0.0, 0.0],
+            [c1, wrist.c5, wrist.zx, pl.x4_x1, pl.c3, x2, 1.0, 1.0],
         );
-        let q6_pos = wrap_angle(a[2]);
-        let (q5, q6) = if negative {
-            (-a[1], wrap_angle(q6_pos + PI))
-        } else {
-            (a[1], q6_pos)
-        };
+        let (q5, q6) = wrist_angles(a[1], a[2], branch.wrist_negative());
         let q3 = if branch.elbow_negative() { -a[4] } else { a[4] };
         let q4 = a[3] - a[5] - q3;
         let q = [
