@@ -139,10 +139,10 @@ class RealSenseSource:
         except RuntimeError as e:
             raise InputError(f"cannot start {description}: {e}") from None
         device = profile.get_device()
+        # The recording's player (None for a live camera).
         self._player = device.as_playback() if playback else None
         if self._player is not None:
             self._player.set_real_time(False)
-        self._playback = playback
         self._timeout_ms = int(timeout_s * 1000)
         self._depth_scale = float(device.first_depth_sensor().get_depth_scale())
         streams = {s.stream_type(): s for s in profile.get_streams()}
@@ -240,7 +240,7 @@ class RealSenseSource:
                 break
             ok, frames = self._pipeline.try_wait_for_frames(self._timeout_ms)
         if not ok:
-            if self._playback:
+            if self._player is not None:
                 return None
             raise InputError(f"{self.description}: no frame within {self._timeout_ms} ms")
         if self._filters is not None:
