@@ -31,7 +31,6 @@ from .session import (
     SessionConfig,
     SessionLog,
     SessionResult,
-    _abort_trajectory,
     _arm_shapes,
     _interpolate_poses,
     _lifted,
@@ -41,6 +40,7 @@ from .session import (
     check_clearance,
     control_step,
     force_stop_reason,
+    start_retreat,
 )
 from .timing import JointTrajectory
 
@@ -289,10 +289,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
                 tr = current
             if res.stop:
                 stopped, reason = True, f"replanning stopped the stroke: {res.reason}"
-                abort = _abort_trajectory(planner, scene, data, T_home, cfg).shifted(
-                    float(data.time)
-                )
-                ctrl.follow(abort)
+                abort = start_retreat(planner, scene, data, T_home, cfg, ctrl)
                 tr = abort
         force = control_step(scene, data, ctrl, log, n, tr, on_step)
         n += 1
@@ -301,8 +298,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
         if abort is None and force > cfg.force_limit_n:
             stopped = True
             reason = force_stop_reason(force, cfg, float(data.time), tr.label)
-            abort = _abort_trajectory(planner, scene, data, T_home, cfg).shifted(float(data.time))
-            ctrl.follow(abort)
+            abort = start_retreat(planner, scene, data, T_home, cfg, ctrl)
     log = log.truncated(n)
     if not stopped:
         done = n_strokes

@@ -477,8 +477,7 @@ def run_session(
         if abort is None and force > cfg.force_limit_n:
             stopped = True
             reason = force_stop_reason(force, cfg, float(data.time), tr.label)
-            abort = _abort_trajectory(planner, scene, data, T_home, cfg).shifted(float(data.time))
-            ctrl.follow(abort)
+            abort = start_retreat(planner, scene, data, T_home, cfg, ctrl)
     log = log.truncated(n)
     if not stopped:
         done = n_strokes
@@ -514,10 +513,26 @@ def _snap_end(traj: JointTrajectory, q_end: F64) -> JointTrajectory:
     return replace(traj, q_rad=q)
 
 
+def start_retreat(
+    planner: _Planner,
+    scene: Scene,
+    data: mujoco.MjData,
+    T_home: F64,
+    cfg: SessionConfig,
+    ctrl: JointController,
+) -> JointTrajectory:
+    """Abort: from where the arm is now, lift the pad off along the tool axis, then go home;
+    timed from now and handed to the controller. Returns that trajectory."""
+    abort = _abort_trajectory(planner, scene, data, T_home, cfg).shifted(float(data.time))
+    ctrl.follow(abort)
+    return abort
+
+
 def _abort_trajectory(
     planner: _Planner, scene: Scene, data: mujoco.MjData, T_home: F64, cfg: SessionConfig
 ) -> JointTrajectory:
-    """From where the arm is now: lift the pad off along the tool axis, then go home."""
+    """From where the arm is now: lift the pad off along the tool axis, then go home (t = 0 at
+    its start)."""
     q_now = scene.qpos(data)
     T_now = planner.kin.fk(q_now) @ scene.config.T_flange_tcp
     up = T_now.copy()
