@@ -140,7 +140,11 @@ def test_bad_meshes_and_shapes_are_refused_with_a_reason() -> None:
         Body(v, f[1:])
     with pytest.raises(InputError, match="inwards"):
         Body(v, f[:, ::-1])
+    with pytest.raises(InputError, match="body vertices must be numbers"):
+        Body([["a", "b", "c"]], f)
     body = Body(v, f)
+    with pytest.raises(InputError, match="points must be numbers"):
+        body.signed_distance([["x", 0.0, 0.0]])
     with pytest.raises(InputError, match="link 3 does not exist"):
         body.clearance(
             [Sphere(link=3, centre_m=(0, 0, 0), radius_m=0.01)], np.tile(np.eye(4), (2, 1, 1, 1))

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _core
+from ._arrays import float64_array
 from .errors import InputError, KinematicsError
 from .frames import check_rigid
 
@@ -153,20 +154,14 @@ def _readonly(a: NDArray[Any]) -> NDArray[Any]:
 
 
 def _joints(name: str, q: ArrayLike) -> NDArray[np.float64]:
-    try:
-        arr = np.ascontiguousarray(q, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be joint angles (6,) or (N, 6) in rad") from None
+    arr = float64_array(q, f"{name} must be joint angles (6,) or (N, 6) in rad")
     if arr.shape[-1:] != (6,) or arr.ndim not in (1, 2):
         raise InputError(f"{name} must have shape (6,) or (N, 6), got {arr.shape}")
     return arr
 
 
 def _poses(name: str, T: ArrayLike) -> NDArray[np.float64]:
-    try:
-        arr = np.ascontiguousarray(T, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be poses (4, 4) or (N, 4, 4)") from None
+    arr = float64_array(T, f"{name} must be poses (4, 4) or (N, 4, 4)")
     if arr.shape[-2:] != (4, 4) or arr.ndim not in (2, 3):
         raise InputError(f"{name} must have shape (4, 4) or (N, 4, 4), got {arr.shape}")
     return arr

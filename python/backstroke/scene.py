@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
+from ._arrays import float64_array
 from .errors import InputError
 from .frames import check_rigid
 
@@ -155,10 +156,7 @@ def _shapes(shapes: Sequence[LinkShape]) -> list[tuple[str, int, str, list[float
 
 
 def _poses(name: str, poses: object, ndim: int) -> NDArray[np.float64]:
-    try:
-        arr = np.ascontiguousarray(poses, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be an array of 4x4 poses") from None
+    arr = float64_array(poses, f"{name} must be an array of 4x4 poses")
     if arr.ndim != ndim or arr.shape[-2:] != (4, 4):
         want = "(N_configs, N_links, 4, 4)" if ndim == 4 else "(N_links, 4, 4)"
         raise InputError(f"{name} must have shape {want}, got {arr.shape}")
@@ -206,7 +204,7 @@ class Body:
     comes out negative and is refused, never mistaken for distance."""
 
     def __init__(self, vertices_m: NDArray[np.float64], faces: NDArray[np.integer[Any]]) -> None:
-        v = np.ascontiguousarray(vertices_m, dtype=np.float64)
+        v = float64_array(vertices_m, "body vertices must be numbers (V, 3) in m")
         f = np.asarray(faces)
         if v.ndim != 2 or v.shape[1] != 3:
             raise InputError(f"body vertices must have shape (V, 3), got {v.shape}")
@@ -226,7 +224,7 @@ class Body:
 
     def signed_distance(self, points_m: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
         """Signed distances (m) of (N, 3) base-frame points to the surface: negative inside."""
-        p = np.ascontiguousarray(points_m, dtype=np.float64)
+        p = float64_array(points_m, "points must be numbers (N, 3) in m")
         if p.ndim != 2 or p.shape[1] != 3:
             raise InputError(f"points must have shape (N, 3), got {p.shape}")
         return self._core.signed_distance(p)
