@@ -17,7 +17,11 @@ __all__ = [
     "plan_surface_stroke",
     "profile_lines",
     "resample_path",
+    "resample_within_limits",
     "self_filter_mask",
+    "splice_blend",
+    "blend_excess",
+    "splice_within_limits",
     "surface_path_poses",
     "transform_poses",
 ]
@@ -186,3 +190,45 @@ def resample_path(
     a_dot: NDArray[np.float64],
     a_ddot: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+def resample_within_limits(
+    knots: NDArray[np.float64],
+    q: NDArray[np.float64],
+    p: NDArray[np.float64],
+    p_dot: NDArray[np.float64],
+    p_ddot: NDArray[np.float64],
+    p_begin: float,
+    scale: float,
+    velocity_rad_s: NDArray[np.float64],
+    acceleration_rad_s2: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None: ...
+
+_Motion = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+
+def splice_blend(
+    old: _Motion,
+    new: _Motion,
+    target: _Motion | None,
+    dt_s: float,
+    blend_s: float,
+) -> _Motion: ...
+def blend_excess(
+    spliced: _Motion,
+    dt_s: float,
+    blend_s: float,
+    kinematics: UrKinematics,
+    velocity_rad_s: NDArray[np.float64],
+    acceleration_rad_s2: NDArray[np.float64],
+    max_tcp_speed_mps: float,
+) -> tuple[float, float, float]: ...
+def splice_within_limits(
+    old: _Motion,
+    new: _Motion,
+    target: _Motion | None,
+    dt_s: float,
+    blend_s: float,
+    max_blend_s: float,
+    kinematics: UrKinematics,
+    velocity_rad_s: NDArray[np.float64],
+    acceleration_rad_s2: NDArray[np.float64],
+    max_tcp_speed_mps: float,
+) -> tuple[str, _Motion | None, float, tuple[float, float, float]]: ...

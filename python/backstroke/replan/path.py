@@ -142,17 +142,25 @@ class _PathMixin:
         L0, L1 = float(self._arc0[-1]), float(arc[-1])
         scale = L1 / L0
         p = old.p[i0:]
-        a = (p - self._p_begin) * scale  # arc along the new path at each remaining sample
-        j0 = max(int(np.searchsorted(arc, a[0], side="right")) - 2, 0)
+        a0 = (float(p[0]) - self._p_begin) * scale  # arc along the new path at the splice
+        j0 = max(int(np.searchsorted(arc, a0, side="right")) - 2, 0)
         q = self.robot.ik_path(poses[j0:], old.q_rad[i0])
         k0 = int(round((old.t0_s + i0 * dt - self._t0_begin) / dt))
-        ad = self._pd[k0 : k0 + len(p)] * scale
-        add = self._pdd[k0 : k0 + len(p)] * scale
-        qs, qd, qdd = _core.resample_path(np.ascontiguousarray(arc[j0:]), q, a, ad, add)
-        if np.any(np.abs(qd).max(axis=0) > self._vmax) or np.any(
-            np.abs(qdd).max(axis=0) > self._amax
-        ):
+        # re-timed and checked against the joint limits in one core call
+        out = _core.resample_within_limits(
+            np.ascontiguousarray(arc[j0:]),
+            q,
+            p,
+            self._pd[k0 : k0 + len(p)],
+            self._pdd[k0 : k0 + len(p)],
+            self._p_begin,
+            scale,
+            self._vmax,
+            self._amax,
+        )
+        if out is None:
             return None
+        qs, qd, qdd = out
         return JointTrajectory(
             old.t0_s + i0 * dt,
             dt,

@@ -8,6 +8,7 @@ import math
 import time
 from collections import Counter
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -113,6 +114,10 @@ class Replanner(_PathMixin):
         self.coefficients: tuple[float, float, float, float] | None = None
         """The stroke curve of the last good frame (camera frame)."""
         self._lines: list[_Line] = []
+        self._line_rows: NDArray[np.int64] = np.empty(0, dtype=np.int64)
+        self._line_cols: NDArray[np.int64] = np.empty(0, dtype=np.int64)
+        """Rows and columns of every line's pixels, concatenated (the frozen-frame check and
+        the raw valid count gather them in one go)."""
         self._good: tuple[float, float, float] | None = None  # (t, a, b) of the last good fit
         self._good_now_s = -math.inf
         """Local time (``now_s``) the last good plan was made: the stale stop's clock (s)."""
@@ -191,6 +196,8 @@ class Replanner(_PathMixin):
                 continue
             lines.append(self._line(start, end, g.coefficients))
         self.plan, self._lines = plan, lines
+        self._line_rows = np.concatenate([ln.pixels[0] for ln in lines])
+        self._line_cols = np.concatenate([ln.pixels[1] for ln in lines])
         self.coefficients = plan.coefficients
         self._good = (t_s, 0.0, 0.0)
         self._good_now_s = t_s
@@ -388,7 +395,8 @@ class Replanner(_PathMixin):
             return self._keep_or_stop(now, "timestamp", problem, wall0)
         self._last_frame_s = ts
         c = self.config
-        line_px = np.concatenate([arr[line.pixels] for line in self._lines])
+        # every line's pixels, one gather
+        line_px: NDArray[Any] = arr[self._line_rows, self._line_cols]
         last_px, self._last_line_px = self._last_line_px, line_px
         if (
             c.refuse_repeated_frames
@@ -418,7 +426,8 @@ class Replanner(_PathMixin):
             if len(prof):
                 s, z = prof[:, 0], prof[:, 1]
                 s_all.append(s)
-                r_all.append(z - np.polyval(line.reference, s))
+                c3, c2, c1, c0 = line.reference  # z(s) = c3·s³ + c2·s² + c1·s + c0 (Horner)
+                r_all.append(z - (((c3 * s + c2) * s + c1) * s + c0))
         n = sum(len(s) for s in s_all)
         if n < c.min_points:
             if raw_valid >= c.min_points:

@@ -22,6 +22,7 @@ pub mod profile;
 pub mod resample;
 pub mod robust_line;
 pub mod scene;
+pub mod splice;
 pub mod stroke;
 pub mod surface;
 pub mod surface_stroke;

@@ -57,6 +57,77 @@ pub fn resample_path(
     a_dot: &[f64],
     a_ddot: &[f64],
 ) -> Result<Resampled> {
+    check_path(knots, q)?;
+    check_law(a, a_dot, a_ddot)?;
+    let law = |s: usize| (a[s], a_dot[s], a_ddot[s]);
+    let (out, finite, _) = resample_checked(knots, q, a.len(), law, None);
+    if !finite {
+        return Err(overflow(&out));
+    }
+    Ok(out)
+}
+
+/// [`resample_path`] on a time law given as the executing trajectory's path parameter `p`
+/// (metres along its path), its rate and its acceleration, mapped onto a path `scale` times
+/// as long from `p_begin` on: `a = (p − p_begin)·scale`, `ȧ = ṗ·scale`, `ä = p̈·scale` (the
+/// same arc-length fraction at the same instant) — and checked against the joint limits in
+/// the same pass: `None` when a sample has |q̇_j| > `velocity_rad_s[j]` or |q̈_j| >
+/// `acceleration_rad_s2[j]`.
+#[allow(clippy::too_many_arguments)]
+pub fn resample_scaled_within(
+    knots: &[f64],
+    q: &[[f64; 6]],
+    p: &[f64],
+    p_dot: &[f64],
+    p_ddot: &[f64],
+    p_begin: f64,
+    scale: f64,
+    velocity_rad_s: &[f64; 6],
+    acceleration_rad_s2: &[f64; 6],
+) -> Result<Option<Resampled>> {
+    check_path(knots, q)?;
+    check_law(p, p_dot, p_ddot)?;
+    for (name, value) in [("p_begin", p_begin), ("scale", scale)] {
+        if !value.is_finite() {
+            return Err(Error::InvalidParameter {
+                name,
+                value,
+                reason: "must be finite",
+            });
+        }
+    }
+    let law = |s: usize| {
+        (
+            (p[s] - p_begin) * scale,
+            p_dot[s] * scale,
+            p_ddot[s] * scale,
+        )
+    };
+    let limits = (velocity_rad_s, acceleration_rad_s2);
+    let (out, finite, within) = resample_checked(knots, q, p.len(), law, Some(limits));
+    if !finite {
+        return Err(overflow(&out));
+    }
+    Ok(within.then_some(out))
+}
+
+fn overflow(out: &Resampled) -> Error {
+    let value = out
+        .qd_rad_s
+        .iter()
+        .chain(&out.q_rad)
+        .chain(&out.qdd_rad_s2)
+        .copied()
+        .find(|v| !v.is_finite())
+        .unwrap_or(f64::NAN);
+    Error::InvalidParameter {
+        name: "a_dot",
+        value,
+        reason: "the re-timed path overflows (rates or path parameters far too large)",
+    }
+}
+
+fn check_path(knots: &[f64], q: &[[f64; 6]]) -> Result<()> {
     if knots.len() < 2 || knots.len() != q.len() {
         return Err(Error::InvalidParameter {
             name: "knots",
@@ -74,6 +145,20 @@ pub fn resample_path(
             reason: "path parameters must increase strictly",
         });
     }
+    for (i, row) in q.iter().enumerate() {
+        crate::error::joint_angles(i, row)?;
+    }
+    if let Some(&value) = knots.iter().find(|v| !v.is_finite()) {
+        return Err(Error::InvalidParameter {
+            name: "knots",
+            value,
+            reason: "must be finite",
+        });
+    }
+    Ok(())
+}
+
+fn check_law(a: &[f64], a_dot: &[f64], a_ddot: &[f64]) -> Result<()> {
     if a_dot.len() != a.len() || a_ddot.len() != a.len() {
         return Err(Error::InvalidParameter {
             name: "a_dot",
@@ -81,15 +166,7 @@ pub fn resample_path(
             reason: "one rate and one acceleration per sample are needed",
         });
     }
-    for (i, row) in q.iter().enumerate() {
-        crate::error::joint_angles(i, row)?;
-    }
-    for (name, values) in [
-        ("knots", knots),
-        ("a", a),
-        ("a_dot", a_dot),
-        ("a_ddot", a_ddot),
-    ] {
+    for (name, values) in [("a", a), ("a_dot", a_dot), ("a_ddot", a_ddot)] {
         if let Some(&value) = values.iter().find(|v| !v.is_finite()) {
             return Err(Error::InvalidParameter {
                 name,
@@ -98,42 +175,33 @@ pub fn resample_path(
             });
         }
     }
-    let out = resample_checked(knots, q, a, a_dot, a_ddot);
-    if let Some(&value) = out
-        .qd_rad_s
-        .iter()
-        .chain(&out.q_rad)
-        .chain(&out.qdd_rad_s2)
-        .find(|v| !v.is_finite())
-    {
-        return Err(Error::InvalidParameter {
-            name: "a_dot",
-            value,
-            reason: "the re-timed path overflows (rates or path parameters far too large)",
-        });
-    }
-    Ok(out)
+    Ok(())
 }
 
-/// [`resample_path`] on checked, finite inputs.
+/// The Hermite evaluation of a checked path at the `k` samples of the law
+/// `(a, ȧ, ä) = law(s)` → (the samples, every value finite, every sample within `limits`
+/// (velocity, acceleration) when given).
 fn resample_checked(
     knots: &[f64],
     q: &[[f64; 6]],
-    a: &[f64],
-    a_dot: &[f64],
-    a_ddot: &[f64],
-) -> Resampled {
+    k: usize,
+    law: impl Fn(usize) -> (f64, f64, f64),
+    limits: Option<(&[f64; 6], &[f64; 6])>,
+) -> (Resampled, bool, bool) {
     let m = tangents(knots, q);
-    let k = a.len();
     let mut out = Resampled {
         q_rad: Vec::with_capacity(6 * k),
         qd_rad_s: Vec::with_capacity(6 * k),
         qdd_rad_s2: Vec::with_capacity(6 * k),
     };
+    let none = [f64::INFINITY; 6];
+    let (vmax, amax) = limits.unwrap_or((&none, &none));
+    let (mut finite, mut within) = (true, true);
     let last = knots.len() - 2;
     let mut seg = 0usize;
     for s in 0..k {
-        let x = a[s].clamp(knots[0], knots[last + 1]);
+        let (a, ad, add) = law(s);
+        let x = a.clamp(knots[0], knots[last + 1]);
         // samples come in order along the path: walk, but allow going back
         while seg < last && x > knots[seg + 1] {
             seg += 1;
@@ -160,18 +228,20 @@ fn resample_checked(
             (6.0 * t - 4.0) / h,
             (6.0 * t - 2.0) / h,
         );
-        let (ad, add) = (a_dot[s], a_ddot[s]);
         for j in 0..6 {
             let (q0, q1, m0, m1) = (q[seg][j], q[seg + 1][j], m[seg][j], m[seg + 1][j]);
             let pos = h00 * q0 + h10 * h * m0 + h01 * q1 + h11 * h * m1;
             let d1 = d00 * (q0 - q1) + d10 * m0 + d11 * m1;
             let d2 = e00 * (q0 - q1) + e10 * m0 + e11 * m1;
+            let (vel, acc) = (d1 * ad, d2 * ad * ad + d1 * add);
             out.q_rad.push(pos);
-            out.qd_rad_s.push(d1 * ad);
-            out.qdd_rad_s2.push(d2 * ad * ad + d1 * add);
+            out.qd_rad_s.push(vel);
+            out.qdd_rad_s2.push(acc);
+            finite &= pos.is_finite() && vel.is_finite() && acc.is_finite();
+            within &= vel.abs() <= vmax[j] && acc.abs() <= amax[j];
         }
     }
-    out
+    (out, finite, within)
 }
 
 #[cfg(test)]
@@ -191,6 +261,31 @@ mod tests {
             let want = 0.6 * 0.03 * 0.03 + (0.6 * x - 1.0) * 0.1;
             assert!((r.qdd_rad_s2[6 * s] - want).abs() < 1e-4);
         }
+    }
+
+    #[test]
+    fn scaled_law_equals_the_mapped_one_and_limits_are_checked() {
+        let knots: Vec<f64> = (0..11).map(|i| i as f64 * 0.01).collect();
+        let q: Vec<[f64; 6]> = knots.iter().map(|&a| [a * 2.0; 6]).collect();
+        let p = [0.51, 0.52, 0.55];
+        let r = resample_scaled_within(
+            &knots, &q, &p, &[0.02; 3], &[0.1; 3], 0.5, 2.0, &[1.0; 6], &[1.0; 6],
+        )
+        .unwrap()
+        .unwrap();
+        let a: Vec<f64> = p.iter().map(|x| (x - 0.5) * 2.0).collect();
+        let want = resample_path(&knots, &q, &a, &[0.04; 3], &[0.2; 3]).unwrap();
+        assert_eq!(r, want);
+        let within = |v: f64, a: f64| {
+            resample_scaled_within(
+                &knots, &q, &p, &[0.02; 3], &[0.1; 3], 0.5, 2.0, &[v; 6], &[a; 6],
+            )
+            .unwrap()
+            .is_some()
+        };
+        assert!(within(0.08 + 1e-12, 1.0));
+        assert!(!within(0.079, 1.0));
+        assert!(!within(1.0, 0.3));
     }
 
     #[test]

@@ -120,6 +120,13 @@ pub struct PyUrKinematics {
     arm: UrArm,
 }
 
+impl PyUrKinematics {
+    /// The core arm (for the other bindings that need its FK).
+    pub(crate) fn arm(&self) -> UrArm {
+        self.arm
+    }
+}
+
 #[pymethods]
 impl PyUrKinematics {
     /// `origins` (6, 4, 4): each revolute joint's pose in the previous joint's child link

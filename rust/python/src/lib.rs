@@ -11,6 +11,7 @@ mod errors;
 mod kinematics;
 mod resample;
 mod scene;
+mod splice;
 mod stroke;
 mod surface;
 
@@ -23,5 +24,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     scene::register(m)?;
     kinematics::register(m)?;
     resample::register(m)?;
+    splice::register(m)?;
     Ok(())
 }
