@@ -11,14 +11,24 @@
    (for ``--method surface``: the full surface refit per frame the replanner avoids by
    displacing the reference surface plan).
 
+Every latency is given as wall time and as this thread's CPU time in the same calls
+(``time.thread_time``): on a loaded machine the difference is the time the OS ran something
+else. ``--realtime`` runs each ``update`` and ``track`` (inside the loop and in the replay;
+not the simulation) under ``SCHED_FIFO`` priority 10, as a real-time controller host runs
+its planning thread, where the OS allows it (say so when not).
+
     python benches/bench_replan.py [--strokes 5] [--repeat 5] [--method surface|cubic|linear]
+        [--realtime]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
+import os
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -38,6 +48,28 @@ def _pct(x: list[float]) -> str:
         f"p50 {np.percentile(a, 50):.3f} ms  p99 {np.percentile(a, 99):.3f} ms  "
         f"max {a.max():.3f} ms  (n = {a.size})"
     )
+
+
+@contextlib.contextmanager
+def _priority(realtime: bool) -> Iterator[None]:
+    """SCHED_FIFO priority 10 inside (when ``realtime`` and the OS allows it), then back."""
+    if not realtime:
+        yield
+        return
+    before = os.sched_getscheduler(0), os.sched_getparam(0)
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, before[0], before[1])
+
+
+def _realtime_allowed() -> bool:
+    try:
+        with _priority(True):
+            return True
+    except (OSError, AttributeError):
+        return False
 
 
 _STATE = (
@@ -65,7 +97,15 @@ def main() -> None:
     ap.add_argument("--strokes", type=int, default=5)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--method", choices=METHODS, default="surface")
+    ap.add_argument("--realtime", action="store_true", help="each update under SCHED_FIFO")
     args = ap.parse_args()
+    rt = args.realtime and _realtime_allowed()
+    if args.realtime and not rt:
+        print("--realtime: SCHED_FIFO not allowed here; normal priority")
+    print(
+        f"load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())}; priority: "
+        f"{'SCHED_FIFO 10 around each update' if rt else 'normal'}"
+    )
     sess = SessionConfig(strokes=args.strokes, speed_mps=SPEEDS_MPS["slow"], method=args.method)
 
     recorded: list[tuple[object, float, np.ndarray, object]] = []
@@ -73,14 +113,23 @@ def main() -> None:
 
     def recording(self, depth, t, q, now_s):  # type: ignore[no-untyped-def]
         recorded.append((depth, t, np.array(q), _state(self)))
-        return original(self, depth, t, q, now_s)
+        with _priority(rt):
+            return original(self, depth, t, q, now_s)
+
+    original_track = Replanner.track
+
+    def tracking(self, depth, t, q, now_s):  # type: ignore[no-untyped-def]
+        with _priority(rt):
+            return original_track(self, depth, t, q, now_s)
 
     static = run_breathing_session(BreathingConfig(session=sess, replan=False))
     Replanner.update = recording  # type: ignore[method-assign]
+    Replanner.track = tracking  # type: ignore[method-assign]
     try:
         replan = run_breathing_session(BreathingConfig(session=sess, replan=True))
     finally:
         Replanner.update = original  # type: ignore[method-assign]
+        Replanner.track = original_track  # type: ignore[method-assign]
     sim_s = float(replan.result.log.t_s[-1])
     rtf_r = sim_s / replan.result.wall_time_s
     rtf_s = float(static.result.log.t_s[-1]) / static.result.wall_time_s
@@ -95,47 +144,55 @@ def main() -> None:
         f"({replan.camera_s / len(replan.frames) * 1000:.1f} ms/frame)"
     )
     print(f"  update() inside the loop: {_pct(replan.replanner.latencies_s)}")
+    print(f"    its CPU time:            {_pct(replan.replanner.cpu_latencies_s)}")
 
     rp = replan.replanner
     lat: list[float] = []
+    cpu: list[float] = []
     bare: list[float] = []
     gc.collect()
     for _ in range(args.repeat):
         for depth, t, q, state in recorded:
             rp.__dict__.update(state)  # the executing stroke as it was at that frame
-            t0 = time.perf_counter()
-            res = rp.update(depth, t, q, t)  # type: ignore[arg-type]
-            lat.append(time.perf_counter() - t0)
+            with _priority(rt):
+                c0 = time.thread_time()
+                t0 = time.perf_counter()
+                res = rp.update(depth, t, q, t)  # type: ignore[arg-type]
+                lat.append(time.perf_counter() - t0)
+                cpu.append(time.thread_time() - c0)
             assert res.kind in ("replanned", "too_fast", "spike", "occluded", "joint_limits"), (
                 res.kind
             )
     for depth, _, _, _ in recorded[: len(recorded) // 2]:
-        t0 = time.perf_counter()
-        try:  # lenient: the arm hides much of the line, which is why the replanner exists
-            plan_stroke(
-                depth,
-                rp.intrinsics,
-                rp.start_px,
-                rp.end_px,
-                method=args.method,
-                band_px=2,  # type: ignore[arg-type]
-                T_robot_camera=rp.T_robot_camera,
-                press_depth_m=0.005,
-                min_points=10 if args.method == "surface" else 5,  # the fewest each allows
-                max_gap_m=10.0,
-                max_extrapolation_m=10.0,
-            )
-        except BackstrokeError:
-            continue
-        bare.append(time.perf_counter() - t0)
+        with _priority(rt):
+            t0 = time.perf_counter()
+            try:  # lenient: the arm hides much of the line, which is why the replanner exists
+                plan_stroke(
+                    depth,
+                    rp.intrinsics,
+                    rp.start_px,
+                    rp.end_px,
+                    method=args.method,
+                    band_px=2,  # type: ignore[arg-type]
+                    T_robot_camera=rp.T_robot_camera,
+                    press_depth_m=0.005,
+                    min_points=10 if args.method == "surface" else 5,  # the fewest each allows
+                    max_gap_m=10.0,
+                    max_extrapolation_m=10.0,
+                )
+            except BackstrokeError:
+                continue
+            bare.append(time.perf_counter() - t0)
     print(f"replay through Replanner.update, {args.repeat} × {len(recorded)} frames: {_pct(lat)}")
+    print(f"  its CPU time: {_pct(cpu)}")
     if not bare:
         print(f"  no bare plan_stroke({args.method!r}) succeeded on these frames")
         return
     print(
         f"  one bare plan_stroke({args.method!r}; no filter, no IK, no splice): {_pct(bare)}; "
-        f"update / plan_stroke at p50: {np.median(lat) / np.median(bare):.1f}×"
+        f"update / plan_stroke at p50: {np.median(lat) / np.median(bare):.2f}×"
     )
+    print(f"load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())} at the end")
 
 
 if __name__ == "__main__":

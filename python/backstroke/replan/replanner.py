@@ -107,6 +107,10 @@ class Replanner(_PathMixin):
         self.counts: Counter[str] = Counter()
         self.latencies_s: list[float] = []
         """Wall time of every update that had a frame (s)."""
+        self.cpu_latencies_s: list[float] = []
+        """This thread's CPU time in each of those updates (s): the wall time less the time
+        the OS ran something else (on a loaded machine the difference is the machine's)."""
+        self._cpu0 = 0.0
         self.plan: StrokePlan | None = None
         """The reference plan (the stroke's shape captured once)."""
         self.trajectory: JointTrajectory | None = None
@@ -382,6 +386,7 @@ class Replanner(_PathMixin):
         self, depth: NDArray[np.generic] | None, ts: float, q: F64, now: float
     ) -> ReplanResult:
         wall0 = time.perf_counter()
+        self._cpu0 = time.thread_time()
         assert self.plan is not None
         self._undo = None
         tracking = self._tracking
@@ -533,6 +538,7 @@ class Replanner(_PathMixin):
         self._good_now_s = good_now  # type: ignore[assignment]
         self.coefficients = coef  # type: ignore[assignment]
         self._undo = None
+        self._cpu0 = time.thread_time()
         return self._keep_or_stop(now, "late", why, time.perf_counter())
 
     def _keep_or_stop(self, now: float, kind: str, detail: str, wall0: float) -> ReplanResult:
@@ -569,6 +575,8 @@ class Replanner(_PathMixin):
         if record:
             self._log(t_s, kind, detail)
         latency = time.perf_counter() - wall0
+        cpu = time.thread_time() - self._cpu0
         if kind not in ("missing", "late") and record:
             self.latencies_s.append(latency)
+            self.cpu_latencies_s.append(cpu)
         return ReplanResult(kind, trajectory, stop, detail, latency, offset, coef)

@@ -190,16 +190,21 @@ fn resample_checked(
 ) -> (Resampled, bool, bool) {
     let m = tangents(knots, q);
     let mut out = Resampled {
-        q_rad: Vec::with_capacity(6 * k),
-        qd_rad_s: Vec::with_capacity(6 * k),
-        qdd_rad_s2: Vec::with_capacity(6 * k),
+        q_rad: vec![0.0; 6 * k],
+        qd_rad_s: vec![0.0; 6 * k],
+        qdd_rad_s2: vec![0.0; 6 * k],
     };
     let none = [f64::INFINITY; 6];
     let (vmax, amax) = limits.unwrap_or((&none, &none));
     let (mut finite, mut within) = (true, true);
     let last = knots.len() - 2;
     let mut seg = 0usize;
-    for s in 0..k {
+    let rows = out
+        .q_rad
+        .chunks_exact_mut(6)
+        .zip(out.qd_rad_s.chunks_exact_mut(6))
+        .zip(out.qdd_rad_s2.chunks_exact_mut(6));
+    for (s, ((q_out, qd_out), qdd_out)) in rows.enumerate() {
         let (a, ad, add) = law(s);
         let x = a.clamp(knots[0], knots[last + 1]);
         // samples come in order along the path: walk, but allow going back
@@ -210,7 +215,9 @@ fn resample_checked(
             seg -= 1;
         }
         let h = knots[seg + 1] - knots[seg];
-        let t = (x - knots[seg]) / h;
+        // one division a sample (they dominated the cost): the rest multiply by 1/h
+        let inv_h = 1.0 / h;
+        let t = (x - knots[seg]) * inv_h;
         let (t2, t3) = (t * t, t * t * t);
         let (h00, h10, h01, h11) = (
             2.0 * t3 - 3.0 * t2 + 1.0,
@@ -219,27 +226,31 @@ fn resample_checked(
             t3 - t2,
         );
         let (d00, d10, d11) = (
-            (6.0 * t2 - 6.0 * t) / h,
+            (6.0 * t2 - 6.0 * t) * inv_h,
             3.0 * t2 - 4.0 * t + 1.0,
             3.0 * t2 - 2.0 * t,
         );
         let (e00, e10, e11) = (
-            (12.0 * t - 6.0) / (h * h),
-            (6.0 * t - 4.0) / h,
-            (6.0 * t - 2.0) / h,
+            (12.0 * t - 6.0) * (inv_h * inv_h),
+            (6.0 * t - 4.0) * inv_h,
+            (6.0 * t - 2.0) * inv_h,
         );
+        let (q0, q1, m0, m1) = (&q[seg], &q[seg + 1], &m[seg], &m[seg + 1]);
+        let (mut ok_f, mut ok_w) = (true, true);
         for j in 0..6 {
-            let (q0, q1, m0, m1) = (q[seg][j], q[seg + 1][j], m[seg][j], m[seg + 1][j]);
-            let pos = h00 * q0 + h10 * h * m0 + h01 * q1 + h11 * h * m1;
-            let d1 = d00 * (q0 - q1) + d10 * m0 + d11 * m1;
-            let d2 = e00 * (q0 - q1) + e10 * m0 + e11 * m1;
+            let pos = h00 * q0[j] + h10 * h * m0[j] + h01 * q1[j] + h11 * h * m1[j];
+            let d1 = d00 * (q0[j] - q1[j]) + d10 * m0[j] + d11 * m1[j];
+            let d2 = e00 * (q0[j] - q1[j]) + e10 * m0[j] + e11 * m1[j];
             let (vel, acc) = (d1 * ad, d2 * ad * ad + d1 * add);
-            out.q_rad.push(pos);
-            out.qd_rad_s.push(vel);
-            out.qdd_rad_s2.push(acc);
-            finite &= pos.is_finite() && vel.is_finite() && acc.is_finite();
-            within &= vel.abs() <= vmax[j] && acc.abs() <= amax[j];
+            q_out[j] = pos;
+            qd_out[j] = vel;
+            qdd_out[j] = acc;
+            ok_f &= pos.is_finite() & vel.is_finite() & acc.is_finite();
+            // NaN fails both comparisons
+            ok_w &= (vel.abs() <= vmax[j]) & (acc.abs() <= amax[j]);
         }
+        finite &= ok_f;
+        within &= ok_w;
     }
     (out, finite, within)
 }
