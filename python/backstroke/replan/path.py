@@ -11,12 +11,16 @@ from numpy.typing import NDArray
 from .. import _core
 from ..errors import InputError
 from ..plan import StrokePlan
-from ..robot import UrArm
+from ..robot import DEFAULT_MAX_STEP_RAD, UrArm
 from ..sim.timing import JointTrajectory
 from .config import ReplanConfig
 from .offset_fit import _Line
 
 F64 = NDArray[np.float64]
+
+_IK_MAX_STEP_RAD = np.full(6, DEFAULT_MAX_STEP_RAD)
+"""(6,) the largest joint step between waypoints (rad), :meth:`UrArm.ik_path`'s default."""
+_IK_WEIGHTS = np.ones(6)
 
 
 def _finite(name: str, v: object) -> float:
@@ -144,7 +148,11 @@ class _PathMixin:
         p = old.p[i0:]
         a0 = (float(p[0]) - self._p_begin) * scale  # arc along the new path at the splice
         j0 = max(int(np.searchsorted(arc, a0, side="right")) - 2, 0)
-        q = self.robot.ik_path(poses[j0:], old.q_rad[i0])
+        # the core's path IK directly: the poses come from the core, the seed is the executing
+        # trajectory's, so UrArm.ik_path's argument checks have nothing to catch
+        q = self.robot._kin.ik_path(
+            np.ascontiguousarray(poses[j0:]), old.q_rad[i0], _IK_MAX_STEP_RAD, _IK_WEIGHTS
+        )
         k0 = int(round((old.t0_s + i0 * dt - self._t0_begin) / dt))
         # re-timed and checked against the joint limits in one core call
         out = _core.resample_within_limits(
