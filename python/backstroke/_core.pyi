@@ -6,6 +6,7 @@ from numpy.typing import NDArray
 
 __all__ = [
     "Body",
+    "LinkChain",
     "UrKinematics",
     "__version__",
     "check_rigid",
@@ -152,6 +153,20 @@ def self_filter_mask(
     T_robot_camera: NDArray[np.float64],
     margin_m: float,
 ) -> NDArray[np.bool_]: ...
+
+@final
+class LinkChain:
+    def __new__(
+        cls,
+        parents: list[int],
+        origins: NDArray[np.float64],
+        joints: list[int],
+        records: list[int],
+        axes: NDArray[np.float64],
+        t_base_root: NDArray[np.float64],
+        links: int,
+    ) -> LinkChain: ...
+    def poses(self, q_rad: NDArray[np.float64]) -> NDArray[np.float64]: ...
 
 @final
 class UrKinematics:

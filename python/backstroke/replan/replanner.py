@@ -68,6 +68,24 @@ def _pixel(name: str, px: object) -> tuple[float, float]:
     return float(arr[0]), float(arr[1])
 
 
+def _link_chain(shapes: ArmShapes) -> _core.LinkChain:
+    """The core's link chain of ``shapes`` (its steps, axes and root, as
+    :meth:`ArmShapes.link_poses` walks them)."""
+    steps = shapes._steps
+    axes = np.zeros((6, 3))
+    for k, axis in shapes._axes.items():
+        axes[k] = axis
+    return _core.LinkChain(
+        [int(p) for p, _, _, _ in steps],
+        np.ascontiguousarray(np.array([o for _, o, _, _ in steps], dtype=np.float64)),
+        [int(k) for _, _, k, _ in steps],
+        [int(r) for _, _, _, r in steps],
+        axes,
+        np.asarray(shapes._T_base_root, dtype=np.float64),
+        len(shapes.link_names),
+    )
+
+
 class Replanner(_PathMixin):
     """Replans the rest of a stroke on every depth frame (see the module doc).
 
@@ -103,6 +121,9 @@ class Replanner(_PathMixin):
         self.end_px = _pixel("end_px", end_px)
         self.shapes = arm_shapes or ArmShapes.from_urdf()
         self._core_shapes = [sh.as_core() for sh in self.shapes.shapes]
+        self._chain = _link_chain(self.shapes)
+        self._pad_link = self.shapes.pad_link
+        self._tool0_link = self.shapes.link_names.index("tool0")
         self.events: list[ReplanEvent] = []
         self.counts: Counter[str] = Counter()
         self.latencies_s: list[float] = []
@@ -282,6 +303,13 @@ class Replanner(_PathMixin):
         except BackstrokeError:  # a frame the core refuses has no samples on any line
             return [np.empty((0, 2)) for _ in self._lines]
 
+    def _link_poses(self, q: F64) -> F64:
+        """(L, 4, 4) the arm's link poses in the base frame at joints ``q`` (rad), as
+        :meth:`ArmShapes.link_poses` (tested equal) but posed in the core."""
+        out = self._chain.poses(q)
+        out[self._pad_link] = out[self._tool0_link]
+        return out
+
     def _self_filter(self, q: F64) -> SelfFilter:
         return SelfFilter(
             self.shapes.shapes,
@@ -422,7 +450,7 @@ class Replanner(_PathMixin):
         )
         capsules = (
             self._core_shapes,
-            self.shapes.link_poses(q),
+            self._link_poses(q),
             self.T_robot_camera,
             c.self_filter_margin_m,
         )

@@ -18,6 +18,7 @@ pub mod error;
 pub mod fit;
 pub mod frames;
 pub mod kinematics;
+pub mod link_chain;
 pub mod profile;
 pub mod resample;
 pub mod robust_line;

@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 mod camera;
 mod errors;
 mod kinematics;
+mod link_chain;
 mod resample;
 mod scene;
 mod splice;
@@ -23,6 +24,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     surface::register(m)?;
     scene::register(m)?;
     kinematics::register(m)?;
+    link_chain::register(m)?;
     resample::register(m)?;
     splice::register(m)?;
     Ok(())
