@@ -3,11 +3,11 @@ the paper's cubic, on the same D435 frames in the same run.
 
 Bodies: the shipped ANNY samples (``backstroke.bodies``) and ``--anny`` bodies drawn by the
 population code (``backstroke.population.draw``, seed ``--anny-seed``), each refined by
-``--subdivide`` Loop subdivisions (see below) and placed in the demo's world; geometric D435
-frames (the simulation's artefact model: stereo noise, holes, grazing holes, flying pixels,
-1 mm quanta; an independent draw per frame) from ``--distance`` metres, the camera level with
-the stroke's middle (drop 0) or ``--drop`` metres below it looking up. Strokes: along the
-spine, 5 cm beside it, across the upper back; 20 and 35 cm (across: 24 cm).
+``--subdivide`` Loop subdivisions (``load_body``'s, see below) and placed in the demo's
+world; geometric D435 frames (the simulation's artefact model: stereo noise, holes, grazing
+holes, flying pixels, 1 mm quanta; an independent draw per frame) from ``--distance`` metres,
+the camera level with the stroke's middle (drop 0) or ``--drop`` metres below it looking up.
+Strokes: along the spine, 5 cm beside it, across the upper back; 20 and 35 cm (across: 24 cm).
 
 Three kinds of frame per case, every method on the same one:
 
@@ -19,8 +19,9 @@ Three kinds of frame per case, every method on the same one:
 
 The shipped meshes have ~1.2 cm edges, and their smooth (interpolated vertex) normals depart
 from their own flat facets — which is what a depth camera sees — by 1–3°. ``--subdivide 2``
-(the default) refines each body by two Loop subdivisions (trimesh), a smooth surface whose
-vertex normals agree with its geometry; ``--subdivide 0`` measures on the raw meshes.
+(the default, as every loaded body: :mod:`backstroke.bodies.smooth`) refines each body by two
+Loop subdivisions, a smooth surface whose vertex normals agree with its geometry;
+``--subdivide 0`` measures on the raw meshes.
 
 θ_error at a waypoint: the angle between the method's outward normal and the mesh's smooth
 normal at the closest point of the body to the waypoint (paper eq. 2). PCA: Open3D
@@ -53,7 +54,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 import backstroke
-from backstroke.bodies import BodyMesh, list_samples, load_body, place_body
+from backstroke.bodies import SUBDIVISIONS, BodyMesh, list_samples, load_body, place_body
 from backstroke.bodies.render import BodyRenderer
 from backstroke.camera import deproject
 from backstroke.temporal import temporal_filter
@@ -177,16 +178,6 @@ def measure_frame(
     return out
 
 
-def smooth_body(body: BodyMesh, iterations: int) -> BodyMesh:
-    """``body`` refined by ``iterations`` Loop subdivisions (itself for 0)."""
-    if iterations == 0:
-        return body
-    import trimesh
-
-    v, f = trimesh.remesh.subdivide_loop(body.vertices_m, body.faces, iterations=iterations)
-    return BodyMesh(v, f, name=body.name, phenotype=body.phenotype)
-
-
 def body_cases(
     spec: str,
     name: str,
@@ -198,13 +189,13 @@ def body_cases(
     max_nn: int = 400,
     strokes: tuple[tuple[str, str, float, float], ...] = STROKES,
     kinds: tuple[str, ...] = KINDS,
-    subdivide: int = 2,
+    subdivide: int = SUBDIVISIONS,
     pad_radius_m: float = backstroke.plan.DEFAULT_PAD_RADIUS_M,
 ) -> list[Case]:
     """Every stroke × camera × frame kind of one body (``spec`` as ``load_body`` reads it)."""
     from backstroke.sim.depth_camera import D435_NOISE
 
-    body = smooth_body(load_body(spec), subdivide)
+    body = load_body(spec, subdivisions=subdivide)
     cases: list[Case] = []
     # One world (the first placement's) and one renderer for every case: each placement moves
     # the body and its camera together, so its camera is re-expressed in that world.
@@ -394,7 +385,9 @@ def main() -> int:
     ap.add_argument("--drop", type=float, default=0.2, help="camera drop below (m)")
     ap.add_argument("--frames", type=int, default=8, help="frames for the temporal filter")
     ap.add_argument("--max-nn", type=int, default=400, help="Open3D hybrid max_nn")
-    ap.add_argument("--subdivide", type=int, default=2, help="Loop subdivisions (0: raw)")
+    ap.add_argument(
+        "--subdivide", type=int, default=SUBDIVISIONS, help="Loop subdivisions (0: raw)"
+    )
     ap.add_argument("--seed", type=int, default=0, help="depth-noise seed of the first frame")
     ap.add_argument("--jobs", type=int, default=1, help="bodies measured at once")
     ap.add_argument("--json", help="write the tables here")

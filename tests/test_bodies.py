@@ -108,15 +108,13 @@ def test_height_map_is_exact_on_the_mesh() -> None:
 def test_samples_load_without_the_optional_model() -> None:
     names = list_samples()
     assert 6 <= len(names) <= 10
+    postures = set()
     for name in names:
-        b = load_body(f"sample:{name}")
+        b = load_body(f"sample:{name}", subdivisions=0)  # as shipped (and checked)
         assert b.is_closed and b.volume_m3 > 0.03
         assert b.phenotype is not None and b.phenotype["age"] >= 2 / 3
-    assert {load_body(f"sample:{n}").phenotype["posture"] for n in names} == {  # type: ignore[index]
-        "seated",
-        "upright",
-        "slouched",
-    }
+        postures.add(b.phenotype["posture"])
+    assert postures == {"seated", "upright", "slouched"}
 
 
 def test_unknown_sample_is_refused() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -103,7 +104,6 @@ def test_sweep_rows_resume_and_workers(tmp_path: Path) -> None:
     # resume: nothing left to do, then a grown sweep only runs the new body
     again = run_sweep(SMALL, tmp_path / "serial", LocalExecutor(1))
     assert again.tasks_run == 0 and numbers(again.rows) == numbers(rows)
-    from dataclasses import replace
 
     grown = run_sweep(replace(SMALL, bodies=3), tmp_path / "serial", LocalExecutor(1))
     assert grown.tasks_run == 1
@@ -194,19 +194,25 @@ def test_anny_bodies_and_mesh_cache(tmp_path: Path) -> None:
     first = run_sweep(cfg, tmp_path / "a", LocalExecutor(1)).rows
     assert first[0]["status"] == "ok", first[0]["error"]
     assert first[0]["body"].startswith("anny:gender=")
-    cached = tmp_path / "a" / "meshes" / "body_0000.npz"
-    assert cached.exists()
-    # a second sweep reading the cached mesh measures the same numbers
-    (tmp_path / "b" / "meshes").mkdir(parents=True)
-    (tmp_path / "b" / "meshes" / "body_0000.npz").write_bytes(cached.read_bytes())
-    again = run_sweep(cfg, tmp_path / "b", LocalExecutor(1)).rows
-    assert numbers(again) == numbers(first)
+    meshes = tmp_path / "a" / "meshes"
+    raw, smooth = meshes / "body_0000.npz", meshes / "body_0000.loop2.npz"
+    assert raw.exists() and smooth.exists()  # as built, and refined by two Loop levels
+    # a second sweep reading the cached smooth mesh measures the same numbers, and a third
+    # refining the cached raw one again does too (the refinement is deterministic)
+    for name, files in (("b", (raw, smooth)), ("c", (raw,))):
+        (tmp_path / name / "meshes").mkdir(parents=True)
+        for f in files:
+            (tmp_path / name / "meshes" / f.name).write_bytes(f.read_bytes())
+        again = run_sweep(cfg, tmp_path / name, LocalExecutor(1)).rows
+        assert numbers(again) == numbers(first)
+    # a sweep directory keeps its level: resuming it on raw meshes is refused
+    with pytest.raises(InputError, match="subdivisions = 2, not 0"):
+        run_sweep(replace(cfg, subdivisions=0), tmp_path / "a", LocalExecutor(1))
 
 
 @pytest.mark.slow
 def test_physics_on_a_body_agrees_with_geometric(tmp_path: Path) -> None:
     base = SweepConfig(bodies=1, seed=0, family="samples", methods=("cubic",), strokes=1)
-    from dataclasses import replace
 
     run_sweep(base, tmp_path, LocalExecutor(1))
     rows = run_sweep(replace(base, geometric=True), tmp_path, LocalExecutor(1)).rows

@@ -5,6 +5,8 @@ Convention: metres, z up, the person facing −y (the back faces +y), as ANNY gi
 
 - :mod:`.mesh`: :class:`BodyMesh` (vertices, triangles, smooth vertex normals, exact
   :meth:`~BodyMesh.closest`), transforms;
+- :mod:`.smooth`: :func:`smooth_body`, Loop subdivision to the smooth surface a mesh stands
+  for (every loaded body, :data:`SUBDIVISIONS` levels);
 - :mod:`.check`: :func:`check_body`, the one-line refusals (millimetres, open back, …);
 - :mod:`.load`: :func:`load_body` (FILE, ``sample:NAME``, ``anny:...``), :func:`list_samples`;
 - :mod:`.anny`: ANNY bodies (optional extra ``[anny]``), phenotypes and postures;
@@ -30,12 +32,14 @@ from .placement import (
     place_body,
     project,
 )
+from .smooth import SUBDIVISIONS, smooth_body
 
 __all__ = [
     "ADULT_AGE",
     "DEFAULT_TARGET_M",
     "PHENOTYPE_KEYS",
     "POSTURES",
+    "SUBDIVISIONS",
     "AnnyPhenotype",
     "BackLandmarks",
     "BodyMesh",
@@ -53,6 +57,7 @@ __all__ = [
     "place_body",
     "project",
     "sample_index",
+    "smooth_body",
     "stroke_points",
     "vertex_normals",
     "yaw_matrix",

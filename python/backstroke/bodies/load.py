@@ -9,7 +9,10 @@
   seated); adults only.
 
 ``yaw_deg`` turns the body about z (for meshes facing another heading). Every body is checked
-(:func:`backstroke.bodies.check.check_body`) before it is returned.
+(:func:`backstroke.bodies.check.check_body`), then refined by ``subdivisions`` Loop
+subdivisions (default :data:`~backstroke.bodies.smooth.SUBDIVISIONS`: the smooth surface the
+mesh stands for, which the simulation's camera, height field and truth normals all use;
+:mod:`backstroke.bodies.smooth`) before it is returned.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from ..errors import InputError
 from .anny import PHENOTYPE_KEYS, POSTURES, AnnyPhenotype, anny_body
 from .check import check_body
 from .mesh import BodyMesh
+from .smooth import SUBDIVISIONS, check_subdivisions, smooth_body
 
 __all__ = ["list_samples", "load_body", "parse_anny_spec", "sample_index"]
 
@@ -112,13 +116,15 @@ def _load_file(path: Path) -> BodyMesh:
     return BodyMesh(v, f, path.name)
 
 
-def load_body(spec: str, *, yaw_deg: float = 0.0) -> BodyMesh:
-    """The body ``spec`` names (see the module doc), turned by ``yaw_deg`` about z and
-    checked. Raises :class:`InputError` with the reason."""
+def load_body(spec: str, *, yaw_deg: float = 0.0, subdivisions: int = SUBDIVISIONS) -> BodyMesh:
+    """The body ``spec`` names (see the module doc), turned by ``yaw_deg`` about z, checked
+    and refined by ``subdivisions`` Loop subdivisions (0: the mesh as stored). Raises
+    :class:`InputError` with the reason."""
     if not isinstance(spec, str) or not spec.strip():
         raise InputError("a body spec must be a file path, sample:NAME or anny:KEY=VALUE,...")
     if not math.isfinite(yaw_deg):
         raise InputError(f"body yaw must be finite, got {yaw_deg!r}")
+    check_subdivisions(subdivisions)
     spec = spec.strip()
     if spec.startswith("sample:"):
         body = _load_sample(spec[len("sample:") :])
@@ -128,4 +134,6 @@ def load_body(spec: str, *, yaw_deg: float = 0.0) -> BodyMesh:
         body = _load_file(Path(spec))
     if yaw_deg:
         body = body.yawed(math.radians(yaw_deg))
-    return check_body(body)
+    # checked as given (the refusals name the user's mesh; Loop's scheme keeps a closed,
+    # consistently wound region closed and wound alike), then refined
+    return smooth_body(check_body(body), subdivisions)

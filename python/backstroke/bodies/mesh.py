@@ -96,8 +96,13 @@ class BodyMesh:
     """Name used in messages and reports."""
     phenotype: dict[str, float | str] | None = None
     """ANNY phenotype (gender, age, muscle, weight, height, proportions, posture) if known."""
+    subdivisions: int = 0
+    """Loop subdivisions this mesh has had since it was read or built (0: as given;
+    :func:`backstroke.bodies.smooth.smooth_body`)."""
     vertex_normals: F64 = field(init=False, repr=False)
     """(V, 3) unit outward vertex normals (angle-weighted)."""
+    _normals: F64 | None = field(default=None, repr=False, kw_only=True)
+    """Internal: the vertex normals when already known (a rigid transform rotates them)."""
 
     def __post_init__(self) -> None:
         try:
@@ -124,11 +129,19 @@ class BodyMesh:
         f.flags.writeable = False
         object.__setattr__(self, "vertices_m", v)
         object.__setattr__(self, "faces", f)
-        vn = vertex_normals(v, f)
+        if self._normals is not None and np.shape(self._normals) == v.shape:
+            vn = np.array(self._normals, dtype=np.float64)
+        else:
+            vn = vertex_normals(v, f)
         vn.flags.writeable = False
+        object.__setattr__(self, "_normals", None)
         object.__setattr__(self, "vertex_normals", vn)
         if self.phenotype is not None:
             object.__setattr__(self, "phenotype", dict(self.phenotype))
+        if isinstance(self.subdivisions, bool) or not isinstance(self.subdivisions, int):
+            raise InputError(f"body {self.name!r}: subdivisions must be an int")
+        if self.subdivisions < 0:
+            raise InputError(f"body {self.name!r}: subdivisions must be >= 0")
 
     # --- geometry ---------------------------------------------------------------------------
 
@@ -176,7 +189,14 @@ class BodyMesh:
         if not (np.allclose(R.T @ R, np.eye(3), atol=1e-9) and np.linalg.det(R) > 0):
             raise InputError("a body transform must be rigid (a rotation and a translation)")
         v = self.vertices_m @ R.T + M[:3, 3]
-        return BodyMesh(v, self.faces, name or self.name, self.phenotype)
+        return BodyMesh(
+            v,
+            self.faces,
+            name or self.name,
+            self.phenotype,
+            self.subdivisions,
+            _normals=self.vertex_normals @ R.T,
+        )
 
     def yawed(self, yaw_rad: float) -> BodyMesh:
         """The mesh turned by ``yaw_rad`` about the world z axis through the origin."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -99,7 +100,11 @@ class Placement:
     """(n, 2) pixels of the markers."""
 
     def body_world(self) -> BodyMesh:
-        """The body's mesh in the world frame."""
+        """The body's mesh in the world frame (built once: its closest-point search too)."""
+        return self._body_world
+
+    @cached_property
+    def _body_world(self) -> BodyMesh:
         return self.body.transformed(self.T_world_body)
 
 

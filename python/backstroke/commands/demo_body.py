@@ -16,6 +16,7 @@ _BODY_FLAGS = (
     ("--stroke-offset-mm", "stroke_offset_mm", 0.0),
     ("--stroke-length-mm", "stroke_length_mm", 200.0),
     ("--body-shift-mm", "body_shift_mm", None),
+    ("--body-subdivisions", "body_subdivisions", 2),
 )
 
 
@@ -38,6 +39,16 @@ def add_body_args(p: argparse.ArgumentParser) -> None:
         default=0.0,
         metavar="DEG",
         help="turn the body about z first (for a mesh facing another heading; default 0)",
+    )
+    g.add_argument(
+        "--body-subdivisions",
+        type=int,
+        choices=range(0, 4),
+        default=2,
+        metavar="N",
+        help="Loop subdivisions of the body mesh, 0-3 (default 2: the smooth surface the mesh "
+        "stands for, which the camera, the height field and the truth normals all use; "
+        "0: the mesh as given)",
     )
     g.add_argument(
         "--stroke-offset-mm",
@@ -113,7 +124,7 @@ def body_scene(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     from ..bodies import load_body
     from ..sim.body_scene import body_scene_config, check_reach
 
-    body = load_body(args.body, yaw_deg=args.body_yaw_deg)
+    body = load_body(args.body, yaw_deg=args.body_yaw_deg, subdivisions=args.body_subdivisions)
     shift = tuple(v / 1000.0 for v in (args.body_shift_mm or (0.0, 0.0, 0.0)))
     headroom = 0.01 + (abs(motion.amplitude_m) + 0.005 if motion is not None else 0.0)
     cfg, placement = body_scene_config(
@@ -148,6 +159,7 @@ def body_doc(placement: Any, cfg: Any, motion: Any) -> dict[str, Any]:
             "name": b.name,
             "phenotype": b.phenotype,
             "triangles": len(b.faces),
+            "subdivisions": b.subdivisions,
             "stroke_offset_mm": placement.stroke.offset_m * 1000,
             "stroke_length_mm": placement.stroke.length_m * 1000,
             "hfield_spacing_mm": cfg.hfield_spacing_m * 1000,

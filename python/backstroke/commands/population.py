@@ -76,6 +76,15 @@ def add_parser(sub: Any) -> None:
         "cross-section)",
     )
     p.add_argument(
+        "--subdivisions",
+        type=int,
+        choices=range(0, 4),
+        default=2,
+        metavar="N",
+        help="Loop subdivisions of each body mesh, 0-3 (default 2: the smooth surface the body "
+        "model stands for, as the demo's --body; 0: the raw mesh)",
+    )
+    p.add_argument(
         "--no-mannequin",
         dest="mannequin",
         action="store_false",
@@ -121,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
         family=args.family,
         mannequin=args.mannequin,
         cache_meshes=args.cache_meshes,
+        subdivisions=args.subdivisions,
     )
     executor: Executor = (
         RayExecutor(args.ray, workers=args.workers) if args.ray else LocalExecutor(args.workers)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bodies import BodyMesh, Placement, load_body, place_body
+from ..bodies import SUBDIVISIONS, BodyMesh, Placement, load_body, place_body, smooth_body
 from ..bodies.render import RenderedFrame, render_depth
 from ..plan import plan_stroke
 from .draw import BodyDraw
@@ -24,28 +24,72 @@ STEP_M, BAND_PX, PRESS_DEPTH_M = 0.001, 2, 0.005
 __all__ = ["BodySubject", "cached_body"]
 
 
-def cached_body(draw: BodyDraw, cache_dir: str | None) -> BodyMesh:
-    """The checked mesh of ``draw``: from ``cache_dir/<body_id>.npz`` when it holds this body
-    (float64 vertices: bit-identical to a fresh build), else built and cached there."""
-    if cache_dir is None:
-        return load_body(draw.spec)
-    path = Path(cache_dir) / f"{draw.body_id}.npz"
-    if path.exists():
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                meta = json.loads(str(z["meta"]))
-                if meta.get("spec") == draw.spec:
-                    return BodyMesh(z["vertices_m"], z["faces"], meta["name"], meta["phenotype"])
-        except (OSError, ValueError, KeyError):
-            pass  # unreadable or another body: rebuilt below
-    body = load_body(draw.spec)
+def _cache_path(cache_dir: str, body_id: str, subdivisions: int) -> Path:
+    """``<body_id>.npz`` for the mesh as built, ``<body_id>.loop<N>.npz`` refined N times."""
+    tail = "" if subdivisions == 0 else f".loop{subdivisions}"
+    return Path(cache_dir) / f"{body_id}{tail}.npz"
+
+
+def _read_cached(path: Path, spec: str, subdivisions: int) -> BodyMesh | None:
+    if not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            if meta.get("spec") != spec or int(meta.get("subdivisions", 0)) != subdivisions:
+                return None
+            return BodyMesh(
+                z["vertices_m"],
+                z["faces"].astype(np.int64),
+                meta["name"],
+                meta["phenotype"],
+                subdivisions,
+            )
+    except (OSError, ValueError, KeyError):
+        return None  # unreadable or another body: rebuilt
+
+
+def _write_cached(path: Path, spec: str, body: BodyMesh) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-    meta = {"spec": draw.spec, "name": body.name, "phenotype": body.phenotype}
+    meta = {
+        "spec": spec,
+        "name": body.name,
+        "phenotype": body.phenotype,
+        "subdivisions": body.subdivisions,
+    }
+    # faces as int32 (a refined ANNY body has 438,720): half the file, read back exactly
     np.savez_compressed(
-        tmp, vertices_m=body.vertices_m, faces=body.faces, meta=np.array(json.dumps(meta))
+        tmp,
+        vertices_m=body.vertices_m,
+        faces=body.faces.astype(np.int32),
+        meta=np.array(json.dumps(meta)),
     )
     os.replace(tmp, path)
+
+
+def cached_body(
+    draw: BodyDraw, cache_dir: str | None, subdivisions: int = SUBDIVISIONS
+) -> BodyMesh:
+    """The checked mesh of ``draw`` refined by ``subdivisions`` Loop subdivisions
+    (:func:`backstroke.bodies.smooth_body`): from ``cache_dir`` when it holds this body at
+    that level (float64 vertices: bit-identical to a fresh build), else refined from the
+    cached mesh as built (``<body_id>.npz``) or built, and cached at both levels."""
+    if cache_dir is None:
+        return load_body(draw.spec, subdivisions=subdivisions)
+    path = _cache_path(cache_dir, draw.body_id, subdivisions)
+    body = _read_cached(path, draw.spec, subdivisions)
+    if body is not None:
+        return body
+    raw_path = _cache_path(cache_dir, draw.body_id, 0)
+    raw = _read_cached(raw_path, draw.spec, 0)
+    if raw is None:
+        raw = load_body(draw.spec, subdivisions=0)
+        _write_cached(raw_path, draw.spec, raw)
+    if subdivisions == 0:
+        return raw
+    body = smooth_body(raw, subdivisions)
+    _write_cached(path, draw.spec, body)
     return body
 
 
@@ -61,8 +105,10 @@ class BodySubject:
         self._home: tuple[float, ...] = ()
 
     @classmethod
-    def build(cls, draw: BodyDraw, cache_dir: str | None = None) -> BodySubject:
-        return cls(cached_body(draw, cache_dir))
+    def build(
+        cls, draw: BodyDraw, cache_dir: str | None = None, subdivisions: int = SUBDIVISIONS
+    ) -> BodySubject:
+        return cls(cached_body(draw, cache_dir, subdivisions))
 
     @property
     def placement(self) -> Placement:

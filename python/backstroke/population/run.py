@@ -10,6 +10,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..bodies.smooth import SUBDIVISIONS
 from ..errors import BackstrokeError
 from ..sim.timing import SPEEDS_MPS
 from .draw import PHENOTYPE_KEYS, BodyDraw
@@ -70,6 +71,8 @@ class Task:
     strokes: int = 5
     cache_dir: str | None = None
     """Where built body meshes are cached (None: no cache)."""
+    subdivisions: int = SUBDIVISIONS
+    """Loop subdivisions of a drawn ANNY body's mesh (:func:`backstroke.bodies.smooth_body`)."""
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -110,7 +113,7 @@ def _subject(task: Task) -> Any:
         return MannequinSubject(SceneConfig(back=BackSurface(**shape)))
     from .bodies import BodySubject
 
-    return BodySubject.build(task.draw, cache_dir=task.cache_dir)
+    return BodySubject.build(task.draw, cache_dir=task.cache_dir, subdivisions=task.subdivisions)
 
 
 def _one_line(e: BaseException) -> str:

@@ -2,8 +2,10 @@
 
 ``population.csv`` gets one line per row the moment its task finishes (flushed and fsynced), so
 a killed sweep loses at most the tasks that were running; ``population.json`` is rewritten
-(atomically) after every task; ``sweep.json`` records the seed, the stroke count and the body
-family the rows were measured with, and a resume with other values is refused. At the end of a
+(atomically) after every task; ``sweep.json`` records the seed, the stroke count, the body
+family and the bodies' Loop subdivisions the rows were measured with (a directory from before
+the subdivisions were recorded measured raw meshes: 0), and a resume with other values is
+refused. At the end of a
 run both files are rewritten sorted (bodies in index order, the mannequin first), so the same
 sweep gives the same files whichever executor ran it and in which order tasks finished. Floats
 are written with full precision (``repr``): a resumed sweep's numbers equal a fresh one's exactly.
@@ -18,6 +20,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ..bodies.smooth import SUBDIVISIONS
 from ..errors import InputError
 from .run import ROW_FIELDS, row_key
 
@@ -73,7 +76,12 @@ class SweepStore:
     """The rows of one sweep directory (see the module doc)."""
 
     def __init__(
-        self, out_dir: str | os.PathLike[str], seed: int, strokes: int, family: str = "anny"
+        self,
+        out_dir: str | os.PathLike[str],
+        seed: int,
+        strokes: int,
+        family: str = "anny",
+        subdivisions: int = SUBDIVISIONS,
     ) -> None:
         self.dir = Path(out_dir)
         self.csv_path = self.dir / "population.csv"
@@ -83,7 +91,12 @@ class SweepStore:
             self.dir.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise InputError(f"cannot create the output directory {self.dir}: {e}") from None
-        meta: dict[str, Any] = {"seed": seed, "strokes": strokes, "family": family}
+        meta: dict[str, Any] = {
+            "seed": seed,
+            "strokes": strokes,
+            "family": family,
+            "subdivisions": subdivisions,
+        }
         if self.meta_path.exists():
             try:
                 old = json.loads(self.meta_path.read_text())
@@ -91,6 +104,8 @@ class SweepStore:
                 raise InputError(
                     f"{self.meta_path} is unreadable ({e}); use another --out"
                 ) from None
+            # a sweep from before the bodies were smoothed measured the raw meshes
+            old.setdefault("subdivisions", 0)
             for k, v in meta.items():
                 if old.get(k) != v:
                     raise InputError(

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..bodies.smooth import SUBDIVISIONS, check_subdivisions
 from ..errors import InputError
 from ..plan import METHODS
 from ..sim.timing import SPEEDS_MPS
@@ -41,6 +42,9 @@ class SweepConfig:
     """Also measure the demo's mannequin (row ``body_id = mannequin``)."""
     cache_meshes: bool = True
     """Keep each built body mesh in ``DIR/meshes`` (rebuilt bodies load from there)."""
+    subdivisions: int = SUBDIVISIONS
+    """Loop subdivisions of each ANNY body (:func:`backstroke.bodies.smooth_body`; 0: the
+    raw mesh)."""
 
     def __post_init__(self) -> None:
         if self.bodies < 0:
@@ -61,6 +65,7 @@ class SweepConfig:
             )
         if self.strokes < 1:
             raise InputError(f"strokes must be >= 1, got {self.strokes}")
+        check_subdivisions(self.subdivisions)
 
     @property
     def mode(self) -> str:
@@ -113,6 +118,7 @@ def plan_tasks(cfg: SweepConfig, store: SweepStore) -> list[Task]:
                     seed=cfg.seed,
                     strokes=cfg.strokes,
                     cache_dir=cache,
+                    subdivisions=cfg.subdivisions,
                 )
             )
     return tasks
@@ -126,7 +132,7 @@ def run_sweep(
 ) -> SweepRun:
     """Runs (or resumes) the sweep ``cfg`` in ``out_dir`` and writes its summary and plots."""
     executor = executor or LocalExecutor()
-    store = SweepStore(out_dir, cfg.seed, cfg.strokes, cfg.family)
+    store = SweepStore(out_dir, cfg.seed, cfg.strokes, cfg.family, cfg.subdivisions)
     tasks = plan_tasks(cfg, store)
     if cfg.family == "anny" and any(t.draw is not None for t in tasks):
         _require_anny()
