@@ -105,7 +105,9 @@ def back_landmarks(body: BodyMesh, cell_m: float = CELL_M) -> BackLandmarks:
     return _landmarks_cached(body, cell_m)
 
 
-@lru_cache(maxsize=16)
+# a few bodies only: the cache holds each body (a smooth ANNY body with its search trees is
+# ~100 MB), and a body's checks, stroke and placement ask for it in a row
+@lru_cache(maxsize=4)
 def _landmarks_cached(body: BodyMesh, cell_m: float) -> BackLandmarks:
     v = body.vertices_m
     lo, hi = body.bounds_m
