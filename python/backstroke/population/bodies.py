@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bodies import SUBDIVISIONS, BodyMesh, Placement, load_body, place_body, smooth_body
+from ..bodies import BodyMesh, Placement, load_body, place_body
 from ..bodies.render import RenderedFrame, render_depth
 from ..plan import plan_stroke
 from .draw import BodyDraw
@@ -68,13 +68,16 @@ def _write_cached(path: Path, spec: str, body: BodyMesh) -> None:
     os.replace(tmp, path)
 
 
-def cached_body(
-    draw: BodyDraw, cache_dir: str | None, subdivisions: int = SUBDIVISIONS
-) -> BodyMesh:
+def cached_body(draw: BodyDraw, cache_dir: str | None, subdivisions: int | None = None) -> BodyMesh:
     """The checked mesh of ``draw`` refined by ``subdivisions`` Loop subdivisions
     (:func:`backstroke.bodies.smooth_body`): from ``cache_dir`` when it holds this body at
     that level (float64 vertices: bit-identical to a fresh build), else refined from the
-    cached mesh as built (``<body_id>.npz``) or built, and cached at both levels."""
+    cached mesh as built (``<body_id>.npz``) or built, and cached at both levels (None:
+    :data:`backstroke.bodies.SUBDIVISIONS`, every loaded body's)."""
+    from ..bodies.smooth import SUBDIVISIONS, smooth_body
+
+    if subdivisions is None:
+        subdivisions = SUBDIVISIONS
     if cache_dir is None:
         return load_body(draw.spec, subdivisions=subdivisions)
     path = _cache_path(cache_dir, draw.body_id, subdivisions)
@@ -105,10 +108,8 @@ class BodySubject:
         self._home: tuple[float, ...] = ()
 
     @classmethod
-    def build(
-        cls, draw: BodyDraw, cache_dir: str | None = None, subdivisions: int = SUBDIVISIONS
-    ) -> BodySubject:
-        return cls(cached_body(draw, cache_dir, subdivisions))
+    def build(cls, draw: BodyDraw, cache_dir: str | None = None) -> BodySubject:
+        return cls(cached_body(draw, cache_dir))
 
     @property
     def placement(self) -> Placement:

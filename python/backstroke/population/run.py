@@ -111,9 +111,9 @@ def _subject(task: Task) -> Any:
 
         shape: dict[str, Any] = dict(task.draw.shape)
         return MannequinSubject(SceneConfig(back=BackSurface(**shape)))
-    from .bodies import BodySubject
+    from .bodies import BodySubject, cached_body
 
-    return BodySubject.build(task.draw, cache_dir=task.cache_dir, subdivisions=task.subdivisions)
+    return BodySubject(cached_body(task.draw, task.cache_dir, task.subdivisions))
 
 
 def _one_line(e: BaseException) -> str:
