@@ -27,7 +27,9 @@ SAMPLE = "sample:male_middle_average_seated"
 
 @pytest.fixture(scope="module")
 def body() -> BodyMesh:
-    return load_body(SAMPLE)
+    # the mesh as shipped (the checks, landmarks and queries are the mesh's; the smooth body
+    # every load gives by default is tested in test_bodies_smooth.py)
+    return load_body(SAMPLE, subdivisions=0)
 
 
 def sphere(r: float = 0.2, n_lat: int = 48, n_lon: int = 64) -> BodyMesh:
@@ -206,7 +208,7 @@ def test_obj_made_by_another_tool_loads(tmp_path, body: BodyMesh) -> None:  # ty
     trimesh.Trimesh(turned.vertices_m, turned.faces, process=True).export(path)
     with pytest.raises(InputError):
         load_body(str(path))  # facing +x: refused
-    b = load_body(str(path), yaw_deg=-90.0)
+    b = load_body(str(path), yaw_deg=-90.0, subdivisions=0)
     s0, s1 = stroke_points(body), stroke_points(b)
     np.testing.assert_allclose(
         s1.markers_m - s1.markers_m[0], s0.markers_m - s0.markers_m[0], atol=2e-3

@@ -25,6 +25,12 @@ def body() -> BodyMesh:
 
 
 @pytest.fixture(scope="module")
+def raw() -> BodyMesh:
+    """The sample as shipped: what the file tests write (the demo refines what it reads)."""
+    return load_body(SAMPLE, subdivisions=0)
+
+
+@pytest.fixture(scope="module")
 def config(body: BodyMesh):  # type: ignore[no-untyped-def]
     return body_scene_config(body)
 
@@ -138,7 +144,8 @@ def _export(body: BodyMesh, path: Path, scale: float = 1.0) -> Path:
     return path
 
 
-def test_cli_refuses_bad_bodies(tmp_path: Path, body: BodyMesh, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_cli_refuses_bad_bodies(tmp_path: Path, raw: BodyMesh, capsys) -> None:  # type: ignore[no-untyped-def]
+    body = raw
     out = str(tmp_path / "o")
     mm = _export(body, tmp_path / "mm.obj", 1000.0)
     flipped = tmp_path / "flipped.ply"
@@ -166,13 +173,14 @@ def test_cli_refuses_bad_bodies(tmp_path: Path, body: BodyMesh, capsys) -> None:
         assert len(err) == 1 and message in err[0], err
 
 
-def test_demo_on_an_obj_made_by_another_tool(tmp_path: Path, body: BodyMesh) -> None:
+def test_demo_on_an_obj_made_by_another_tool(tmp_path: Path, raw: BodyMesh) -> None:
     """End to end on a mesh not made the way the samples are: the sample turned to face +x,
-    moved and written to OBJ by trimesh (with its own vertex order), then turned back."""
+    moved and written to OBJ by trimesh (with its own vertex order), then turned back and
+    refined by the demo's two Loop subdivisions."""
     import trimesh
 
     T = np.array([[0.0, -1, 0, 1.0], [1, 0, 0, 2.0], [0, 0, 1, 0.0], [0, 0, 0, 1]])
-    turned = body.transformed(T)
+    turned = raw.transformed(T)
     path = tmp_path / "person.obj"
     trimesh.Trimesh(turned.vertices_m, turned.faces, process=True).export(path)
     out = tmp_path / "demo"
@@ -186,6 +194,7 @@ def test_demo_on_an_obj_made_by_another_tool(tmp_path: Path, body: BodyMesh) -> 
     assert rc == 0
     doc = json.loads((out / "report.json").read_text())
     assert doc["body"]["name"] == "person.obj" and doc["body"]["hfield_spacing_mm"] <= 2.0
+    assert doc["body"]["subdivisions"] == 2 and doc["body"]["triangles"] == 16 * len(raw.faces)
     assert doc["body"]["stroke_offset_mm"] == 20.0
     cubic = doc["cubic"]
     assert 0.0 < cubic["theta_error_mean_deg"] < 6.0
