@@ -86,6 +86,34 @@ def test_cli_plan_refusals_on_recording(
     assert "carries its own intrinsics" in capsys.readouterr().err
 
 
+def test_cli_plan_averages_frames_of_a_recording(
+    tmp_path: Path, recording: Path, frames: list[np.ndarray], capsys: pytest.CaptureFixture[str]
+) -> None:
+    from backstroke.still import plan_depth
+
+    uv = ["--start", "424,120", "--end", "424,360"]
+    assert main(["plan", str(recording), "--average", "4", *uv]) == 0
+    out = capsys.readouterr()
+    doc = json.loads(out.out)
+    assert doc["plan_frames"]["frames_used"] == 4 and doc["plan_frames"]["moved"] is False
+    assert "frames 0..3: planned on 4 frames averaged" in out.err
+    seen = plan_depth(frames, D435_848x480)
+    expected = plan_stroke(seen.depth, D435_848x480, START, END).to_json()
+    assert doc["waypoints_camera"] == expected["waypoints_camera"]
+    # frames 1..3 end at --frame 3; too few frames before --frame, or beyond the recording
+    assert main(["plan", str(recording), "--average", "3", "--frame", "3", *uv]) == 0
+    assert "frames 1..3" in capsys.readouterr().err
+    assert main(["plan", str(recording), "--average", "3", "--frame", "1", *uv]) == 2
+    assert "give --frame 2 or more" in capsys.readouterr().err
+    assert main(["plan", str(recording), "--average", "5", *uv]) == 2
+    assert "has 4 frames" in capsys.readouterr().err
+    np.save(tmp_path / "d.npy", frames[0])
+    D435_848x480.save(tmp_path / "k.json")
+    npy = [str(tmp_path / "d.npy"), "--intrinsics", str(tmp_path / "k.json")]
+    assert main(["plan", *npy, "--average", "2", *uv]) == 2
+    assert "apply to a RealSense recording" in capsys.readouterr().err
+
+
 def test_post_processing_fills_holes_and_keeps_the_back(
     recording: Path, frames: list[np.ndarray]
 ) -> None:

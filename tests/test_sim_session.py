@@ -31,6 +31,8 @@ def test_one_complete_stroke(one_stroke) -> None:  # type: ignore[no-untyped-def
     assert m.contact_force_max_n < r.config.force_limit_n
     assert m.tracking_error_max_mm < 2.0
     assert r.min_clearance_m >= r.config.clearance_m
+    # planned on the default 8 frames of the still mannequin, averaged
+    assert r.plan_depth is not None and r.plan_depth.frames_used == 8 and not r.plan_depth.moved
 
 
 def test_force_ceiling_stops_and_retreats() -> None:

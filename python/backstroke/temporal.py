@@ -27,7 +27,15 @@ from numpy.typing import NDArray
 from .camera import Intrinsics, as_depth_array
 from .errors import InputError
 
-__all__ = ["DEFAULT_REJECT_AT_1M_M", "temporal_filter"]
+__all__ = [
+    "DEFAULT_REJECT_AT_1M_M",
+    "depth_stack_m",
+    "frame_list",
+    "pixel_median",
+    "reject_outliers",
+    "robust_mean",
+    "temporal_filter",
+]
 
 #: Samples farther than this from their pixel's median at 1 m depth (m; × (z / 1 m)²
 #: elsewhere) are left out of its mean: about five times a D435's stereo noise at 848×480
@@ -50,14 +58,7 @@ def temporal_filter(
     Raises :class:`InputError` for no frames, frames of another shape than the intrinsics',
     or parameters out of range.
     """
-    if isinstance(frames, np.ndarray) and frames.ndim == 3:
-        items: list[Any] = list(frames)
-    elif isinstance(frames, np.ndarray):
-        raise InputError(f"frames must be (N, H, W) or a list of (H, W), got {frames.shape}")
-    else:
-        items = list(frames)
-    if not items:
-        raise InputError("temporal_filter needs at least one depth frame")
+    items = frame_list(frames)
     if isinstance(min_valid_fraction, bool) or not (
         isinstance(min_valid_fraction, int | float) and 0.0 < min_valid_fraction <= 1.0
     ):
@@ -70,6 +71,27 @@ def temporal_filter(
         raise InputError(
             f"reject_at_1m_m must be a positive number of metres, got {reject_at_1m_m!r}"
         )
+    stack = depth_stack_m(items, intrinsics)
+    reject_outliers(stack, reject_at_1m_m)
+    return robust_mean(stack, min_valid_fraction)
+
+
+def frame_list(frames: Sequence[NDArray[Any]] | NDArray[Any]) -> list[Any]:
+    """``frames`` ((N, H, W) or a sequence of (H, W)) as a non-empty list; InputError else."""
+    if isinstance(frames, np.ndarray) and frames.ndim == 3:
+        items: list[Any] = list(frames)
+    elif isinstance(frames, np.ndarray):
+        raise InputError(f"frames must be (N, H, W) or a list of (H, W), got {frames.shape}")
+    else:
+        items = list(frames)
+    if not items:
+        raise InputError("averaging depth frames needs at least one frame")
+    return items
+
+
+def depth_stack_m(items: Sequence[NDArray[Any]], intrinsics: Intrinsics) -> NDArray[np.float32]:
+    """(N, H, W) float32 depths (m) of the frames, holes (0, negative, NaN) as NaN; raises
+    :class:`InputError` naming the frame that is malformed."""
     stack = np.empty((len(items), intrinsics.height, intrinsics.width), dtype=np.float32)
     for i, f in enumerate(items):
         try:
@@ -83,13 +105,43 @@ def temporal_filter(
                 raise InputError(f"frame {i} holds an infinite depth")
             stack[i] = arr
     stack[~(stack > 0)] = np.nan  # holes: 0, negative, NaN
-    need = max(1, math.ceil(min_valid_fraction * len(items) - 1e-9))
+    return stack
+
+
+def robust_mean(stack: NDArray[np.float32], min_valid_fraction: float) -> NDArray[np.float32]:
+    """(H, W) float32 mean (m, 0 = hole) over the finite samples of the (N, H, W) ``stack``
+    (outliers already NaN), a hole where fewer than ``min_valid_fraction`` of them are."""
+    need = max(1, math.ceil(min_valid_fraction * len(stack) - 1e-9))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels are holes
-        med = np.nanmedian(stack, axis=0)
-        cut = np.float32(reject_at_1m_m) * med * med
-        stack[np.abs(stack - med) > cut] = np.nan
         count = np.sum(np.isfinite(stack), axis=0)
         mean = np.nanmean(stack, axis=0)
     out = np.where(count >= need, mean, np.float32(0.0))
     return np.asarray(np.nan_to_num(out, nan=0.0), dtype=np.float32)
+
+
+def pixel_median(stack: NDArray[np.float32]) -> NDArray[np.float32]:
+    """(H, W) per-pixel median of the finite samples of an (N, H, W) stack (NaN where none):
+    ``np.nanmedian(stack, axis=0)``'s values, by one sort (several times faster)."""
+    n = len(stack)
+    ordered = np.sort(stack, axis=0)  # NaN last
+    count = np.sum(np.isfinite(stack), axis=0)
+    lo = np.clip((count - 1) // 2, 0, n - 1)[None]
+    hi = np.clip(count // 2, 0, n - 1)[None]
+    a = np.take_along_axis(ordered, lo, axis=0)[0]
+    b = np.take_along_axis(ordered, hi, axis=0)[0]
+    med = np.where(lo[0] == hi[0], a, (a + b) / np.float32(2.0))
+    return np.asarray(np.where(count > 0, med, np.float32(np.nan)), dtype=np.float32)
+
+
+def reject_outliers(
+    stack: NDArray[np.float32], reject_at_1m_m: float, med: NDArray[np.float32] | None = None
+) -> None:
+    """Sets to NaN, in place, every sample of the (N, H, W) ``stack`` (m) farther from its
+    pixel's median (``med``, computed when not given) than ``reject_at_1m_m·(z / 1 m)²``."""
+    if med is None:
+        med = pixel_median(stack)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # NaN medians: holes
+        cut = np.float32(reject_at_1m_m) * med * med
+        stack[np.abs(stack - med) > cut] = np.nan

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import BackstrokeError, InputError, KinematicsError, SafetyError
+from ..still import DEFAULT_PLAN_FRAMES
 from . import _args
 from ._force_args import add_force_args, force_loop_config
 from .demo_body import add_body_args, body_doc, body_home, body_scene
@@ -56,6 +57,15 @@ def add_parser(sub: Any) -> None:
         help="stroking time to fill when --strokes 0 (s, default 20)",
     )
     p.add_argument("--seed", type=_args.non_negative_int, default=0, help="noise seed (default 0)")
+    p.add_argument(
+        "--plan-frames",
+        type=_args.int_in(1, 120),
+        default=DEFAULT_PLAN_FRAMES,
+        metavar="N",
+        help=f"plan on the mean of N depth frames of the still person (default "
+        f"{DEFAULT_PLAN_FRAMES}, 0.27 s at 30 Hz); if the back moved more than 2 mm over them, "
+        "the latest frame alone (report.json: plan_frames); 1: one frame",
+    )
     p.add_argument(
         "--out",
         default="backstroke-demo",
@@ -273,6 +283,7 @@ def run(args: argparse.Namespace) -> int:
             start_px=args.start,
             end_px=args.end,
             home_q_rad=home,
+            plan_frames=args.plan_frames,
             **_force_session(args, scene_cfg),
         )
         bar = tqdm(
@@ -313,6 +324,8 @@ def run(args: argparse.Namespace) -> int:
         metrics[method] = evaluate_session(r)
         if viz is not None:
             viz.log_session(method, r)
+        if r.plan_depth is not None and r.plan_depth.moved:
+            print(f"{method}: {r.plan_depth.note}", file=sys.stderr)
         if r.stopped:
             print(f"{method}: {r.stop_reason}", file=sys.stderr)
         if recorder is not None:
@@ -441,6 +454,7 @@ def _run_breathing(args: argparse.Namespace) -> int:
         start_px=args.start,
         end_px=args.end,
         home_q_rad=body_home(scene_cfg, placement),
+        plan_frames=args.plan_frames,
         **_force_session(args, scene_cfg),
     )
     from tqdm import tqdm
@@ -500,6 +514,8 @@ def _run_breathing(args: argparse.Namespace) -> int:
                 viewer.close()
         if b is None:  # refused before moving (a person's motion): recorded, the next mode runs
             continue
+        if b.result.plan_depth is not None and b.result.plan_depth.moved:
+            print(f"{m}: {b.result.plan_depth.note}", file=sys.stderr)
         if b.result.stopped:
             print(f"{m}: {b.result.stop_reason}", file=sys.stderr)
         try:

@@ -41,6 +41,15 @@ def add_parser(sub: Any) -> None:
         help="with a recording: RealSense spatial, temporal and hole-filling filters "
         "(run over frames 0..K so the temporal filter sees its history)",
     )
+    p.add_argument(
+        "--average",
+        type=_args.int_in(1, 120),
+        default=1,
+        metavar="N",
+        help="with a recording: plan on the mean of N frames ending at --frame (default frame "
+        "N-1) when the person kept still over them (motion above 2 mm: the latest frame "
+        "alone, said on stderr); default 1",
+    )
     p.add_argument("--sample", action="store_true", help="use the shipped sample capture")
     p.add_argument(
         "--intrinsics", metavar="CAM.json", help="camera intrinsics (pyrealsense2 names)"
@@ -162,8 +171,10 @@ def _inputs(
 
     if is_recording(args.depth):
         return _recording_inputs(args)
-    if args.frame is not None or args.post_process:
-        raise InputError("--frame/--post-process apply to a RealSense recording (.db3/.bag) only")
+    if args.frame is not None or args.post_process or args.average != 1:
+        raise InputError(
+            "--frame/--post-process/--average apply to a RealSense recording (.db3/.bag) only"
+        )
     missing = [f"--{n}" for n in ("intrinsics", "start", "end") if getattr(args, n) is None]
     if missing:
         raise InputError(f"missing {', '.join(missing)}")
@@ -181,8 +192,41 @@ def _recording_inputs(
     if missing:
         raise InputError(f"missing {', '.join(missing)}")
     post = PostProcessing() if args.post_process else None
-    frame = read_recording_frame(args.depth, args.frame or 0, post=post)
-    return frame.depth_raw, frame.intrinsics, args.start, args.end
+    if args.average == 1:
+        frame = read_recording_frame(args.depth, args.frame or 0, post=post)
+        return frame.depth_raw, frame.intrinsics, args.start, args.end
+    from ..still import plan_depth
+
+    last = args.average - 1 if args.frame is None else args.frame
+    first = last - args.average + 1
+    if first < 0:
+        raise InputError(
+            f"--average {args.average} needs frames {first}..{last}; "
+            f"give --frame {args.average - 1} or more"
+        )
+    frames = _recording_frames(args.depth, first, last, post)
+    intrinsics = frames[-1].intrinsics
+    seen = plan_depth([f.depth_raw for f in frames], intrinsics)
+    args.plan_frames_doc = seen.to_json()
+    print(f"frames {first}..{last}: {seen.note}", file=sys.stderr)
+    return seen.depth, intrinsics, args.start, args.end
+
+
+def _recording_frames(path: str, first: int, last: int, post: Any) -> list[Any]:
+    """Frames ``first..last`` (0-based, playback order) of a recording, in one playback."""
+    from ..realsense.source import RealSenseSource
+
+    out, count = [], 0
+    with RealSenseSource.recording(path, post=post) as src:
+        for frame in src:
+            if count >= first:
+                out.append(frame)
+            count += 1
+            if count > last:
+                return out
+    raise InputError(
+        f"recording {str(path)!r} has {count} frames; asked for frames {first}..{last} (0-based)"
+    )
 
 
 def _extrinsics(args: argparse.Namespace) -> Any:
@@ -261,6 +305,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--speed only applies with --trajectory")
     plan = make_plan(args)
     doc = plan.to_json()
+    if getattr(args, "plan_frames_doc", None) is not None:
+        doc["plan_frames"] = args.plan_frames_doc
     joints = None
     if arm is not None:
         seed = args.seed if args.seed is not None else STROKE_SEED_RAD

@@ -12,8 +12,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..bodies import BodyMesh, Placement, load_body, place_body
-from ..bodies.render import RenderedFrame, render_depth
+from ..bodies.render import BodyRenderer
 from ..plan import plan_stroke
+from ..still import DEFAULT_PLAN_FRAMES, PlanDepth, earlier_frame_seed, plan_depth
 from .draw import BodyDraw
 from .measure import Measurement, plan_theta_error_rad
 
@@ -53,10 +54,11 @@ class BodySubject:
     """A drawn body placed as the demo places a ``--body`` (stroke down the back from below C7
     on the midline, 200 mm, the D435 0.52 m along the back's normal)."""
 
-    def __init__(self, body: BodyMesh) -> None:
+    def __init__(self, body: BodyMesh, plan_frames: int = DEFAULT_PLAN_FRAMES) -> None:
         self.body = body
+        self.plan_frames = plan_frames
         self._placement: Placement | None = None
-        self._frames: dict[int, RenderedFrame] = {}
+        self._frames: dict[int, PlanDepth] = {}
         self._scene: Any = None
         self._home: tuple[float, ...] = ()
 
@@ -70,17 +72,23 @@ class BodySubject:
             self._placement = place_body(self.body)
         return self._placement
 
-    def _frame(self, seed: int) -> RenderedFrame:
+    def _frame(self, seed: int) -> PlanDepth:
+        """The depth a plan of ``seed`` uses: the demo's plan frames (the latest from ``seed``)."""
         if seed not in self._frames:
-            self._frames[seed] = render_depth(self.placement, seed=seed)
+            pl = self.placement
+            with BodyRenderer(pl.body_world(), pl.intrinsics) as r:
+                shots = [
+                    r.frame(pl.T_world_camera, seed if k == 0 else earlier_frame_seed(seed, k))
+                    for k in range(self.plan_frames - 1, -1, -1)
+                ]
+            self._frames[seed] = plan_depth([f.depth for f in shots], pl.intrinsics)
         return self._frames[seed]
 
     def geometric(self, method: str, seed: int) -> Measurement:
         pl = self.placement
-        frame = self._frame(seed)
         plan = plan_stroke(
-            frame.depth,
-            frame.intrinsics,
+            self._frame(seed).depth,
+            pl.intrinsics,
             pl.start_px,
             pl.end_px,
             method=method,
@@ -118,5 +126,6 @@ class BodySubject:
             seed=seed,
             scene=self._scene,
             home_q_rad=self._home,
+            plan_frames=self.plan_frames,
         )
         return session_measurement(run_session(cfg))

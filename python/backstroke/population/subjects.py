@@ -1,8 +1,9 @@
 """The bodies a sweep measures: the demo's mannequin and the drawn population.
 
 A subject is built once per task and measured for every method (and speed) the task asks:
-:meth:`geometric` plans on one captured frame (the frame the physics session of the same seed
-captures too), :meth:`physics` runs the demo's MuJoCo session.
+:meth:`geometric` plans on the frames the physics session of the same seed captures too (the
+session's ``plan_frames``, averaged when the back kept still), :meth:`physics` runs the demo's
+MuJoCo session.
 """
 
 from __future__ import annotations
@@ -13,11 +14,13 @@ import mujoco
 import numpy as np
 
 from ..plan import StrokePlan, plan_stroke
-from ..sim.depth_camera import D435_NOISE, DepthCamera, DepthFrame
+from ..sim.depth_camera import D435_NOISE, DepthCamera
 from ..sim.evaluate import evaluate_session
 from ..sim.gap import gap_metrics
+from ..sim.plan_frames import capture_plan_frames
 from ..sim.scene import Scene, SceneConfig, build_scene
 from ..sim.session import HOME_Q_RAD, SessionConfig, _stroke_start_end, run_session
+from ..still import DEFAULT_PLAN_FRAMES, PlanDepth
 from .measure import Measurement, plan_theta_error_rad
 
 __all__ = ["MannequinSubject", "Subject", "session_measurement"]
@@ -57,28 +60,32 @@ def session_measurement(result: object) -> Measurement:
 class MannequinSubject:
     """The demo's seated mannequin (``sim.back.BackSurface``), optionally reshaped."""
 
-    def __init__(self, scene_config: SceneConfig | None = None) -> None:
+    def __init__(
+        self, scene_config: SceneConfig | None = None, plan_frames: int = DEFAULT_PLAN_FRAMES
+    ) -> None:
         self.scene_config = scene_config or SceneConfig()
-        self._frames: dict[int, tuple[Scene, DepthFrame]] = {}
+        self.plan_frames = plan_frames
+        self._frames: dict[int, tuple[Scene, PlanDepth]] = {}
 
-    def _frame(self, seed: int) -> tuple[Scene, DepthFrame]:
-        """The scene and the frame a session of ``seed`` captures (arm at home)."""
+    def _frame(self, seed: int) -> tuple[Scene, PlanDepth]:
+        """The scene and the depth a session of ``seed`` plans on (arm at home)."""
         if seed not in self._frames:
             scene = build_scene(self.scene_config)
             data = mujoco.MjData(scene.model)
             scene.update_back(0.0)
             scene.set_joints(data, np.asarray(HOME_Q_RAD))
             with DepthCamera.of_scene(scene, noise=D435_NOISE) as camera:
-                self._frames[seed] = (scene, camera.capture(data, seed=seed))
+                _, seen = capture_plan_frames(scene, camera, data, self.plan_frames, seed)
+                self._frames[seed] = (scene, seen)
         return self._frames[seed]
 
     def geometric(self, method: str, seed: int) -> Measurement:
-        scene, frame = self._frame(seed)
+        scene, seen = self._frame(seed)
         cfg = SessionConfig(method=method, seed=seed, scene=self.scene_config)
         start_px, end_px = _stroke_start_end(scene, cfg)
         plan = plan_stroke(
-            frame.depth,
-            frame.intrinsics,
+            seen.depth,
+            scene.intrinsics(),
             start_px,
             end_px,
             method=method,
@@ -100,6 +107,11 @@ class MannequinSubject:
 
     def physics(self, method: str, speed_mps: float, seed: int, strokes: int) -> Measurement:
         cfg = SessionConfig(
-            method=method, speed_mps=speed_mps, strokes=strokes, seed=seed, scene=self.scene_config
+            method=method,
+            speed_mps=speed_mps,
+            strokes=strokes,
+            seed=seed,
+            scene=self.scene_config,
+            plan_frames=self.plan_frames,
         )
         return session_measurement(run_session(cfg))

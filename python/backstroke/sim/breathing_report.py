@@ -37,6 +37,8 @@ def breathing_section(b: BreathingResult) -> dict[str, Any]:
         "sim_time_s": float(b.result.log.t_s[-1]),
         "wall_time_s": b.result.wall_time_s,
     }
+    if b.result.plan_depth is not None:
+        out["plan_frames"] = b.result.plan_depth.to_json()
     if b.config.replan:
         lat = np.asarray([f.latency_s for f in b.frames if f.kind != "missing"]) * 1000
         counts = dict(b.replanner.counts)

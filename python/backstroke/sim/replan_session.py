@@ -25,6 +25,7 @@ from ..errors import InputError
 from ..force_loop import ForceFault
 from ..replan import ReplanConfig, Replanner, ReplanResult
 from ..robot import UR3e
+from ..still import PlanDepth
 from .back import NormalDisplacement
 from .breathing import Breathing
 from .clearance import arm_shapes, check_clearance, follow_lag_s
@@ -32,6 +33,7 @@ from .depth_camera import D435_NOISE, DepthCamera
 from .faults import FaultPlan
 from .follow import FollowedSegment
 from .motion import CombinedDisplacement
+from .plan_frames import capture_plan_frames
 from .scene import Scene, build_scene
 from .segments import SegmentPlanner, interpolate_poses, lifted, snap_end, start_retreat
 from .session import (
@@ -183,8 +185,16 @@ def run_breathing_session(
     )
     camera = DepthCamera.of_scene(scene, noise=D435_NOISE if cfg.depth_noise else None)
     try:
-        frame = camera.capture(data, seed=cfg.seed)
-        plan = replanner.reference(frame.depth, 0.0)
+        frame, seen = capture_plan_frames(
+            scene,
+            camera,
+            data,
+            cfg.plan_frames,
+            cfg.seed,
+            fps=bc.camera_fps,
+            max_motion_m=cfg.plan_max_motion_m,
+        )
+        plan = replanner.reference(seen.depth, 0.0)
         return _execute(
             bc,
             scene,
@@ -201,6 +211,7 @@ def run_breathing_session(
             on_frame,
             faults or FaultPlan(),
             on_capture,
+            seen,
         )
     finally:
         camera.close()
@@ -222,6 +233,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
     on_frame: Callable[[ReplanResult, Replanner], None] | None,
     faults: FaultPlan,
     on_capture: Callable[[float, NDArray[np.uint16], F64], None] | None = None,
+    plan_depth: PlanDepth | None = None,
 ) -> BreathingResult:
     from .kinematics import ArmKinematics
 
@@ -551,6 +563,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
         wall_time_s=time.perf_counter() - wall0,
         data=data,
         force=sup.record.truncated(n) if sup is not None else None,
+        plan_depth=plan_depth,
     )
     if seg is not None:
         follow_counts["splices"] += seg.splices

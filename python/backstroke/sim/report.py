@@ -54,6 +54,8 @@ def report_json(
             "wall_time_s": r.wall_time_s,
             "kinematics": r.kinematics_backend,
         }
+        if r.plan_depth is not None:
+            doc[name]["plan_frames"] = r.plan_depth.to_json()
     return doc
 
 

@@ -21,11 +21,13 @@ from numpy.typing import NDArray
 from ..errors import InputError
 from ..force_loop import ForceFault
 from ..plan import METHODS, StrokePlan, plan_stroke
+from ..still import DEFAULT_MAX_MOTION_M, DEFAULT_PLAN_FRAMES, PlanDepth
 from .clearance import body_mesh_base, check_clearance
 from .controller import ControllerGains, JointController
 from .depth_camera import D435_NOISE, DepthCamera, DepthFrame
 from .force_control import ForceControlConfig, ForceRecord, ForceSupervisor, OffsetController
 from .kinematics import ArmKinematics
+from .plan_frames import capture_plan_frames, validate_plan_frames
 from .scene import Scene, SceneConfig, build_scene
 from .segments import (
     SegmentPlanner,
@@ -106,6 +108,13 @@ class SessionConfig:
     """D435-like artefacts on the captured frame (False: the exact depth, 1 mm units)."""
     force_control: ForceControlConfig | None = None
     """Contact-force control along the normal (``sim.force_control``); None: position only."""
+    plan_frames: int = DEFAULT_PLAN_FRAMES
+    """Frames the plan is made from (``sim.plan_frames``): their mean when the back kept still
+    over them, else the latest alone; 1: one frame."""
+    plan_fps: float = 30.0
+    """Frame rate of those frames (Hz; a replanning session uses its ``camera_fps``)."""
+    plan_max_motion_m: float = DEFAULT_MAX_MOTION_M
+    """Largest motion of the back over them that still counts as still (m)."""
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -124,6 +133,7 @@ class SessionConfig:
             raise InputError("calibration errors must be >= 0")
         if len(self.home_q_rad) != 6:
             raise InputError(f"home_q_rad must have 6 joints, got {len(self.home_q_rad)}")
+        validate_plan_frames(self.plan_frames, self.plan_fps, self.plan_max_motion_m)
 
 
 @dataclass
@@ -185,6 +195,7 @@ class SessionResult:
     config: SessionConfig
     scene: Scene
     frame: DepthFrame
+    """The latest frame before the plan."""
     plan: StrokePlan
     T_base_camera_used: F64
     """(4, 4) the camera → base transform the planner used (with calibration error)."""
@@ -202,6 +213,8 @@ class SessionResult:
     data: mujoco.MjData | None = None
     force: ForceRecord | None = None
     """The force loop's per-step record (force-controlled sessions only)."""
+    plan_depth: PlanDepth | None = None
+    """The depth the plan used: how many frames it averaged, whether the back moved."""
 
 
 def contact_force_n(scene: Scene, data: mujoco.MjData) -> float:
@@ -267,13 +280,21 @@ def run_session(
 
     # capture and plan (the arm is at home, out of the camera's view)
     with DepthCamera.of_scene(scene, noise=D435_NOISE if cfg.depth_noise else None) as camera:
-        frame = camera.capture(data, seed=cfg.seed)
+        frame, seen = capture_plan_frames(
+            scene,
+            camera,
+            data,
+            cfg.plan_frames,
+            cfg.seed,
+            fps=cfg.plan_fps,
+            max_motion_m=cfg.plan_max_motion_m,
+        )
     start_px, end_px = _stroke_start_end(scene, cfg)
     T_used = perturb(
         scene.T_base_camera, cfg.calibration_error_m, cfg.calibration_error_rad, cfg.seed
     )
     plan = plan_stroke(
-        frame.depth,
+        seen.depth,
         frame.intrinsics,
         start_px,
         end_px,
@@ -412,6 +433,7 @@ def run_session(
         wall_time_s=time.perf_counter() - wall0,
         data=data,
         force=sup.record.truncated(n) if sup is not None else None,
+        plan_depth=seen,
     )
 
 
