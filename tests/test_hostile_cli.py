@@ -119,6 +119,8 @@ def test_deeply_nested_json_is_one_line(
         (["plan", "--sample", "--step-mm", "1e300"], "step_m = 1e297 is invalid"),
         (["demo", "--strokes", "0", "--duration", "1e9"], "--duration: expected a number in (0"),
         (["demo", "--strokes", str(10**9)], "--strokes: expected a whole number in [0, 1000]"),
+        (["demo", "--plan-frames", "0"], "--plan-frames: expected a whole number in [1, 120]"),
+        (["plan", "--sample", "--average", "2"], "apply to a RealSense recording"),
         (["study", "run", "--participant", "P1", "--dry-run", "--stroke-s", "1e300"], "600"),
     ],
 )

@@ -156,7 +156,13 @@ def add_parser(sub: Any) -> None:
 def _inputs(
     args: argparse.Namespace,
 ) -> tuple[Any, Intrinsics, tuple[float, float], tuple[float, float]]:
+    on_recording = args.frame is not None or args.post_process or args.average != 1
     if args.sample:
+        if on_recording:
+            raise InputError(
+                "--frame/--post-process/--average apply to a RealSense recording (.db3/.bag) "
+                "only, not --sample"
+            )
         if args.depth or args.intrinsics:
             raise InputError(
                 "--sample brings its own depth and intrinsics; drop DEPTH/--intrinsics"
@@ -171,7 +177,7 @@ def _inputs(
 
     if is_recording(args.depth):
         return _recording_inputs(args)
-    if args.frame is not None or args.post_process or args.average != 1:
+    if on_recording:
         raise InputError(
             "--frame/--post-process/--average apply to a RealSense recording (.db3/.bag) only"
         )
