@@ -65,7 +65,7 @@ _SIGNIFICANT = 5.0
 #: Samples farther than this from their pixel's median at 1 m (m; × (z / 1 m)²: 3 cm at
 #: 0.55 m) are left out of the motion measure.
 _MOTION_REJECT_AT_1M_M = 0.1
-#: A block needs this share of its pixels valid in every frame.
+#: A block needs this share of its pixels with samples in both halves of the frames.
 _BLOCK_FILL = 0.5
 
 
@@ -84,6 +84,17 @@ class PlanDepth:
     """Largest significant block displacement over the frames (m); 0 when none, or one frame."""
     max_motion_m: float
     """The threshold it was held against (m)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.depth, np.ndarray) or self.depth.ndim != 2:
+            raise InputError("PlanDepth.depth must be an (H, W) array")
+        if self.frames_taken < 1 or self.frames_used not in (1, self.frames_taken):
+            raise InputError(
+                f"PlanDepth uses 1 or all of its frames_taken ({self.frames_taken}), "
+                f"got frames_used {self.frames_used}"
+            )
+        if not (math.isfinite(self.motion_m) and self.motion_m >= 0 and self.max_motion_m > 0):
+            raise InputError("PlanDepth.motion_m must be >= 0 and max_motion_m > 0")
 
     @property
     def moved(self) -> bool:
