@@ -12,8 +12,9 @@ spine, 5 cm beside it, across the upper back; 20 and 35 cm (across: 24 cm).
 Three kinds of frame per case, every method on the same one:
 
 - ``1 frame``: one noisy frame (seed ``--seed``);
-- ``N frames``: :func:`backstroke.temporal.temporal_filter` of ``--frames`` noisy frames
-  (seeds ``--seed`` …), a still person (what a robot does before a contact stroke);
+- ``N frames``: :func:`backstroke.still.plan_depth` of ``--frames`` noisy frames (seeds
+  ``--seed`` …): their :func:`~backstroke.temporal.temporal_filter` mean, a still person (what
+  the planner does before a contact stroke);
 - ``noise-free``: the exact rendered depth (the surface only, ``pad_radius_m=0``: the
   surface's own normal, its bias).
 
@@ -56,7 +57,7 @@ import backstroke
 from backstroke.bodies import BodyMesh, list_samples, load_body, place_body
 from backstroke.bodies.render import BodyRenderer
 from backstroke.camera import deproject
-from backstroke.temporal import temporal_filter
+from backstroke.still import plan_depth
 
 F64 = NDArray[np.float64]
 
@@ -233,9 +234,13 @@ def body_cases(
                 noisy = [
                     renderer.frame(T, seed + i, D435_NOISE).depth for i in range(max(frames, 1))
                 ]
+                # the planner's own path: the frames' mean unless the back moved (still here)
+                averaged = plan_depth(noisy, placement.intrinsics)
+                if averaged.frames_used != len(noisy):
+                    raise RuntimeError(f"{name}: {averaged.note}")
                 depth_of = {
                     "1 frame": noisy[0],
-                    "N frames": temporal_filter(noisy, placement.intrinsics),
+                    "N frames": averaged.depth,
                     "noise-free": exact,
                 }
                 for kind in kinds:
