@@ -94,12 +94,14 @@ pub(super) struct Lattice {
 }
 
 impl Lattice {
+    /// The lattice, its points in `storage` (taken: a previous fit's buffer, reused).
     pub(super) fn build(
         sampler: &Sampler<'_, '_>,
         curve: &ImageCurve,
         stride: f64,
         ni: usize,
         half: i64,
+        storage: Vec<[f64; 3]>,
     ) -> Self {
         // The depth lookup `(row, col) → metres` (0 or NaN at a hole), specialised to the
         // frame's encoding and layout.
@@ -109,21 +111,21 @@ impl Lattice {
             DepthView::Raw { data, depth_scale } => match data.as_slice() {
                 Some(d) => {
                     let z = |r: usize, c: usize| d[r * w + c] as f64 * depth_scale;
-                    Self::build_with(s, &z, curve, stride, ni, half)
+                    Self::build_with(s, &z, curve, stride, ni, half, storage)
                 }
                 None => {
                     let z = |r: usize, c: usize| data[(r, c)] as f64 * depth_scale;
-                    Self::build_with(s, &z, curve, stride, ni, half)
+                    Self::build_with(s, &z, curve, stride, ni, half, storage)
                 }
             },
             DepthView::Metres(m) => match m.as_slice() {
                 Some(d) => {
                     let z = |r: usize, c: usize| d[r * w + c] as f64;
-                    Self::build_with(s, &z, curve, stride, ni, half)
+                    Self::build_with(s, &z, curve, stride, ni, half, storage)
                 }
                 None => {
                     let z = |r: usize, c: usize| m[(r, c)] as f64;
-                    Self::build_with(s, &z, curve, stride, ni, half)
+                    Self::build_with(s, &z, curve, stride, ni, half, storage)
                 }
             },
         }
@@ -137,9 +139,11 @@ impl Lattice {
         stride: f64,
         ni: usize,
         half: i64,
+        mut p: Vec<[f64; 3]>,
     ) -> Self {
         let nj = (2 * half + 1) as usize;
-        let mut p = Vec::with_capacity(ni * nj);
+        p.clear();
+        p.reserve(ni * nj);
         let mut n_valid = 0;
         let hole = [f64::NAN; 3];
         for i in 0..ni {
@@ -239,13 +243,22 @@ impl Regions {
     /// union–find forest whose roots are each region's first sample, then one scan numbering
     /// the roots in order (the same regions and numbers a flood fill from each unlabelled
     /// sample in turn gives), with each region's moments about `reference`.
-    pub(super) fn label(lattice: &Lattice, stride: f64, f: f64, reference: [f64; 3]) -> Self {
+    /// `storage` (taken) holds the labels.
+    pub(super) fn label(
+        lattice: &Lattice,
+        stride: f64,
+        f: f64,
+        reference: [f64; 3],
+        storage: Vec<u32>,
+    ) -> Self {
         let (ni, nj) = (lattice.ni, lattice.nj);
         let p = &lattice.p;
         // spread(min(z, z')) = max(JUMP_M, stride·min(z, z')·tan 80° / f); a hole's NaN fails.
         let slope = stride * INCIDENCE_TAN / f;
         let joined = |z: f64, zm: f64| (zm - z).abs() <= JUMP_M.max(slope * z.min(zm));
-        let mut parent = vec![NO_REGION; p.len()];
+        let mut parent = storage;
+        parent.clear();
+        parent.resize(p.len(), NO_REGION);
         for i in 0..ni {
             for jj in 0..nj {
                 let k = i * nj + jj;

@@ -35,7 +35,7 @@ use crate::profile::PointFilter;
 use band::{Lattice, Regions, Sampler, NO_REGION};
 pub(crate) use cast::{Caster, DiscRule};
 use curve::{validate_path, ImageCurve};
-use robust::{Accumulator, Bins, Robust};
+use robust::{Accumulator, Bins, FitBuffers, Robust};
 use spline::{Axis, HeightField};
 
 /// Smallest depth step (metres) between lattice neighbours that splits two surfaces.
@@ -53,6 +53,23 @@ pub const PENALTY_REF_SCALE_M: f64 = 0.001;
 /// Floor of the residual scale the penalty follows (metres): exact depth still gets a
 /// penalty (a tenth of a millimetre's).
 pub const PENALTY_MIN_SCALE_M: f64 = 0.0001;
+
+/// The buffers of one thread's fits, kept between fits: the band's ~20,000 samples fill
+/// half-megabyte arrays, which fresh allocations would page-fault in anew on every fit.
+#[derive(Default)]
+struct Workspace {
+    points: Vec<[f64; 3]>,
+    labels: Vec<u32>,
+    cell: Vec<u32>,
+    member: Vec<bool>,
+    weight: Vec<f64>,
+    acc: Vec<[f64; 4]>,
+    fit: FitBuffers,
+}
+
+thread_local! {
+    static WORKSPACE: std::cell::RefCell<Workspace> = std::cell::RefCell::default();
+}
 
 /// How the surface is fitted.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -215,6 +232,29 @@ impl Surface {
         config: &SurfaceConfig,
         keep: Option<PointFilter<'_>>,
     ) -> Result<Self> {
+        WORKSPACE.with(|ws| match ws.try_borrow_mut() {
+            Ok(mut ws) => Self::fit_in(&mut ws, depth, intrinsics, pixels, config, keep),
+            // A fit inside a fit (a `keep` filter that fits): fresh buffers.
+            Err(_) => Self::fit_in(
+                &mut Workspace::default(),
+                depth,
+                intrinsics,
+                pixels,
+                config,
+                keep,
+            ),
+        })
+    }
+
+    /// [`Self::fit`] with the buffers `ws`.
+    fn fit_in(
+        ws: &mut Workspace,
+        depth: &DepthView<'_>,
+        intrinsics: &Intrinsics,
+        pixels: &[[f64; 2]],
+        config: &SurfaceConfig,
+        keep: Option<PointFilter<'_>>,
+    ) -> Result<Self> {
         let config = config.validated()?;
         intrinsics.check_frame("depth", &depth.shape())?;
         validate_path(pixels, intrinsics)?;
@@ -248,7 +288,14 @@ impl Surface {
         let half = ((config.band_m * px_per_m / stride).floor() as i64).max(1);
 
         // The lattice.
-        let lattice = Lattice::build(&sampler, &curve, stride, ni, half);
+        let lattice = Lattice::build(
+            &sampler,
+            &curve,
+            stride,
+            ni,
+            half,
+            std::mem::take(&mut ws.points),
+        );
         let (nj, total) = (lattice.nj, lattice.p.len());
         let n_points = lattice.n_valid;
         if n_points < config.min_points {
@@ -261,7 +308,13 @@ impl Surface {
 
         // Connected regions of one surface.
         let reference = [0.0, 0.0, z_ref];
-        let regions = Regions::label(&lattice, stride, f, reference);
+        let regions = Regions::label(
+            &lattice,
+            stride,
+            f,
+            reference,
+            std::mem::take(&mut ws.labels),
+        );
         let main = regions.main().expect("valid samples exist");
         let moments = regions.moments[main as usize];
         let n_main = moments.n;
@@ -331,9 +384,11 @@ impl Surface {
         let bins = Bins::new(ax, bx, BIN_KNOTS * config.knot_m);
 
         // First fit: the main region, plain least squares; the side regions' samples kept.
-        let mut acc = Accumulator::new(&bins);
-        let mut cell = Vec::with_capacity(total);
-        let mut member = Vec::with_capacity(total);
+        let mut acc = Accumulator::new(&bins, std::mem::take(&mut ws.acc));
+        let mut cell = std::mem::take(&mut ws.cell);
+        let mut member = std::mem::take(&mut ws.member);
+        cell.clear();
+        member.clear();
         let mut side: Vec<u32> = Vec::new();
         let n_labels = regions.size.len();
         for (k, (q, &l)) in local.iter().zip(&regions.label).enumerate() {
@@ -355,7 +410,8 @@ impl Surface {
             adaptive_penalty: config.adaptive_penalty,
             n_valid: n_points,
         };
-        let field = robust.fit(&mut acc)?;
+        let buf = &mut ws.fit;
+        let field = robust.fit(&mut acc, buf)?;
         // Side regions the first fit passes through join the back.
         if !side.is_empty() {
             let planes = bins.planes(&field);
@@ -374,15 +430,18 @@ impl Surface {
                 member[k] = joins[regions.label[k] as usize];
             }
         }
-        let mut weight: Vec<f64> = member.iter().map(|&m| m as u8 as f64).collect();
+        let mut weight = std::mem::take(&mut ws.weight);
+        weight.clear();
+        weight.extend(member.iter().map(|&m| m as u8 as f64));
         let (field, scale) = robust.reweight(
             field,
             &member,
             &mut weight,
             config.robust_iterations,
             &mut acc,
+            buf,
         )?;
-        let (ss, sw, n_inliers) = robust.weighted_squares(&field, &weight);
+        let (ss, sw, n_inliers) = robust.weighted_squares(&field, &weight, buf);
         if n_inliers < config.min_points {
             return Err(Error::TooFewPoints {
                 valid: n_inliers,
@@ -459,6 +518,12 @@ impl Surface {
             .map(|(&p, i)| (Vector3::from(p), weight[i * nj + half as usize] > 0.0))
             .filter(|(p, _)| p.z > 0.0)
             .collect();
+        ws.acc = acc.into_storage();
+        ws.points = local;
+        ws.labels = regions.label;
+        ws.cell = cell;
+        ws.member = member;
+        ws.weight = weight;
         Ok(Self {
             origin,
             e1,

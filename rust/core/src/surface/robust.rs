@@ -15,9 +15,23 @@ pub(super) const MIN_SCALE_M: f64 = 0.0005;
 /// Square cells over the grid's extent for binning weighted samples.
 pub(super) struct Bins {
     origin: [f64; 2],
-    size: f64,
     inv_size: f64,
     n: [usize; 2],
+    /// Each row (along `a`) and column (along `b`) of cell centres: coordinate, and the
+    /// axis's first basis index, values and derivatives there.
+    centre_a: Vec<(f64, usize, [f64; 4], [f64; 4])>,
+    centre_b: Vec<(f64, usize, [f64; 4], [f64; 4])>,
+}
+
+/// Buffers the fits of one surface reuse (grown, never shrunk).
+#[derive(Default)]
+pub(super) struct FitBuffers {
+    samples: Vec<Sample>,
+    band: Vec<f64>,
+    planes: Vec<[f64; 5]>,
+    /// Per coefficient row and cell column, `Σ_c coef·B_c` and `Σ_c coef·B'_c`.
+    rows: Vec<[f64; 2]>,
+    abs: Vec<u64>,
 }
 
 impl Bins {
@@ -27,11 +41,22 @@ impl Bins {
             ((span(a) / size).ceil() as usize).max(1),
             ((span(b) / size).ceil() as usize).max(1),
         ];
+        let origin = [a.origin_m, b.origin_m];
+        let centres = |axis: Axis, o: f64, count: usize| -> Vec<(f64, usize, [f64; 4], [f64; 4])> {
+            (0..count)
+                .map(|i| {
+                    let x = o + (i as f64 + 0.5) * size;
+                    let (first, v, d) = axis.eval(x);
+                    (x, first, v, d)
+                })
+                .collect()
+        };
         Self {
-            origin: [a.origin_m, b.origin_m],
-            size,
+            origin,
             inv_size: 1.0 / size,
             n,
+            centre_a: centres(a, origin[0], n[0]),
+            centre_b: centres(b, origin[1], n[1]),
         }
     }
 
@@ -49,16 +74,52 @@ impl Bins {
     }
 
     /// The fit linearised at each cell's centre, `[a0, b0, h, ∂h/∂a, ∂h/∂b]` (the curvature
-    /// term over half a cell is far below the noise).
+    /// term over half a cell is far below the noise), into `out`. The same arithmetic as
+    /// [`HeightField::eval`] at every centre, with each coefficient row's sums along `b`
+    /// shared by the cells of one column.
+    pub(super) fn planes_into(
+        &self,
+        field: &HeightField,
+        out: &mut Vec<[f64; 5]>,
+        rows: &mut Vec<[f64; 2]>,
+    ) {
+        let nb = field.b.len();
+        let (n0, n1) = (self.n[0], self.n[1]);
+        let na = field.a.len();
+        rows.clear();
+        rows.resize(na * n1, [0.0; 2]);
+        for r in 0..na {
+            for (cb, &(_, ib, bb, db)) in self.centre_b.iter().enumerate() {
+                let start = r * nb + ib;
+                let row: &[f64; 4] = field.coef[start..start + 4]
+                    .try_into()
+                    .expect("four coefficients");
+                let s = row[0] * bb[0] + row[1] * bb[1] + row[2] * bb[2] + row[3] * bb[3];
+                let sd = row[0] * db[0] + row[1] * db[1] + row[2] * db[2] + row[3] * db[3];
+                rows[r * n1 + cb] = [s, sd];
+            }
+        }
+        out.clear();
+        out.reserve(n0 * n1);
+        for &(a0, ia, ba, da) in &self.centre_a {
+            for (cb, &(b0, _, _, _)) in self.centre_b.iter().enumerate() {
+                let (mut h, mut ha, mut hb) = (0.0, 0.0, 0.0);
+                for r in 0..4 {
+                    let [s, sd] = rows[(ia + r) * n1 + cb];
+                    h += ba[r] * s;
+                    ha += da[r] * s;
+                    hb += ba[r] * sd;
+                }
+                out.push([a0, b0, h, ha, hb]);
+            }
+        }
+    }
+
+    /// [`Self::planes_into`] into a new vector.
     pub(super) fn planes(&self, field: &HeightField) -> Vec<[f64; 5]> {
-        (0..self.len())
-            .map(|c| {
-                let a0 = self.origin[0] + ((c / self.n[1]) as f64 + 0.5) * self.size;
-                let b0 = self.origin[1] + ((c % self.n[1]) as f64 + 0.5) * self.size;
-                let [h, ha, hb] = field.eval(a0, b0);
-                [a0, b0, h, ha, hb]
-            })
-            .collect()
+        let mut out = Vec::new();
+        self.planes_into(field, &mut out, &mut Vec::new());
+        out
     }
 }
 
@@ -72,8 +133,16 @@ pub(super) fn residual(q: &[f64; 3], p: &[f64; 5]) -> f64 {
 pub(super) struct Accumulator(Vec<[f64; 4]>);
 
 impl Accumulator {
-    pub(super) fn new(bins: &Bins) -> Self {
-        Self(vec![[0.0; 4]; bins.len()])
+    /// Zeroed sums for `bins`, in `storage` (taken; [`Self::into_storage`] gives it back).
+    pub(super) fn new(bins: &Bins, mut storage: Vec<[f64; 4]>) -> Self {
+        storage.clear();
+        storage.resize(bins.len(), [0.0; 4]);
+        Self(storage)
+    }
+
+    /// The sums' storage, for the next fit.
+    pub(super) fn into_storage(self) -> Vec<[f64; 4]> {
+        self.0
     }
 
     #[inline(always)]
@@ -85,16 +154,17 @@ impl Accumulator {
         c[3] += w;
     }
 
-    /// Weighted means `(a, b, h, Σw)` of the non-empty cells; the sums restart at zero.
-    pub(super) fn take(&mut self) -> Vec<Sample> {
-        let out = self
-            .0
-            .iter()
-            .filter(|c| c[3] > 0.0)
-            .map(|c| [c[0] / c[3], c[1] / c[3], c[2] / c[3], c[3]])
-            .collect();
+    /// Weighted means `(a, b, h, Σw)` of the non-empty cells into `out`; the sums restart at
+    /// zero.
+    pub(super) fn take_into(&mut self, out: &mut Vec<Sample>) {
+        out.clear();
+        out.extend(
+            self.0
+                .iter()
+                .filter(|c| c[3] > 0.0)
+                .map(|c| [c[0] / c[3], c[1] / c[3], c[2] / c[3], c[3]]),
+        );
         self.0.iter_mut().for_each(|c| *c = [0.0; 4]);
-        out
     }
 }
 
@@ -113,13 +183,25 @@ pub(super) struct Robust<'a> {
 
 impl Robust<'_> {
     /// Fits the field to the binned `weight`ed samples.
-    pub(super) fn fit(&self, acc: &mut Accumulator) -> Result<HeightField> {
-        self.fit_with(acc, self.penalty)
+    pub(super) fn fit(&self, acc: &mut Accumulator, buf: &mut FitBuffers) -> Result<HeightField> {
+        self.fit_with(acc, self.penalty, buf)
     }
 
     /// [`Self::fit`] with the penalty `lambda`.
-    fn fit_with(&self, acc: &mut Accumulator, lambda: f64) -> Result<HeightField> {
-        spline::fit(self.axes.0, self.axes.1, &acc.take(), lambda)
+    fn fit_with(
+        &self,
+        acc: &mut Accumulator,
+        lambda: f64,
+        buf: &mut FitBuffers,
+    ) -> Result<HeightField> {
+        acc.take_into(&mut buf.samples);
+        spline::fit_into(
+            self.axes.0,
+            self.axes.1,
+            &buf.samples,
+            lambda,
+            &mut buf.band,
+        )
     }
 
     /// `rounds` robust rounds starting from `field` (fitted with weight 1 on the members
@@ -133,12 +215,14 @@ impl Robust<'_> {
         weight: &mut [f64],
         rounds: usize,
         acc: &mut Accumulator,
+        buf: &mut FitBuffers,
     ) -> Result<(HeightField, f64)> {
         let every = (self.n_valid / MAD_SAMPLES).max(1);
         let mut scale = MIN_SCALE_M;
-        let mut abs: Vec<u64> = Vec::with_capacity(self.local.len() / every + 1);
+        let mut abs = std::mem::take(&mut buf.abs);
+        let mut planes = std::mem::take(&mut buf.planes);
         for _ in 0..rounds {
-            let planes = self.bins.planes(&field);
+            self.bins.planes_into(&field, &mut planes, &mut buf.rows);
             // The scale from at most ~4,000 members (every k-th): a MAD needs no more.
             abs.clear();
             abs.extend(
@@ -169,8 +253,10 @@ impl Robust<'_> {
                 }
             }
             let lambda = super::scaled_penalty(self.penalty, self.adaptive_penalty, mad_m);
-            field = self.fit_with(acc, lambda)?;
+            field = self.fit_with(acc, lambda, buf)?;
         }
+        buf.abs = abs;
+        buf.planes = planes;
         Ok((field, scale))
     }
 
@@ -179,8 +265,10 @@ impl Robust<'_> {
         &self,
         field: &HeightField,
         weight: &[f64],
+        buf: &mut FitBuffers,
     ) -> (f64, f64, usize) {
-        let planes = self.bins.planes(field);
+        self.bins.planes_into(field, &mut buf.planes, &mut buf.rows);
+        let planes = &buf.planes;
         let (mut ss, mut sw, mut n) = (0.0, 0.0, 0);
         for ((&wt, q), &c) in weight.iter().zip(self.local).zip(self.cell) {
             if wt > 0.0 {

@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 
 /// Uniform cubic B-spline basis values and derivatives (per unit of the knot spacing) at the
 /// fraction `u ∈ [0, 1]` of a knot interval.
-#[inline]
+#[inline(always)]
 fn basis(u: f64) -> ([f64; 4], [f64; 4]) {
     let v = 1.0 - u;
     let u2 = u * u;
@@ -70,8 +70,8 @@ impl Axis {
     }
 
     /// First basis index, values and derivatives (per metre) at `x` (clamped into the grid).
-    #[inline]
-    fn eval(&self, x: f64) -> (usize, [f64; 4], [f64; 4]) {
+    #[inline(always)]
+    pub(super) fn eval(&self, x: f64) -> (usize, [f64; 4], [f64; 4]) {
         let inv = self.inv_knot;
         let t = ((x - self.origin_m) * inv).clamp(0.0, self.intervals as f64);
         let i = (t as usize).min(self.intervals - 1);
@@ -117,29 +117,36 @@ impl HeightField {
 /// Weighted samples binned for a fit: `(a, b, h, weight)`.
 pub type Sample = [f64; 4];
 
-/// Normal equations in banded storage: row `k`, offsets `0..=bw` to the right.
-struct Banded {
+/// Normal equations in banded storage: row `k`, offsets `0..=bw` to the right (the storage
+/// borrowed, so a caller's buffer serves every fit).
+struct Banded<'m> {
     n: usize,
     bw: usize,
-    m: Vec<f64>,
+    m: &'m mut [f64],
 }
 
-impl Banded {
-    fn new(n: usize, bw: usize) -> Self {
+impl<'m> Banded<'m> {
+    /// Zeroed storage for `n` rows of half-bandwidth `bw`, taken from `buf` (grown as needed).
+    #[inline(always)]
+    fn new(n: usize, bw: usize, buf: &'m mut Vec<f64>) -> Self {
+        let len = n * (bw + 1);
+        buf.clear();
+        buf.resize(len, 0.0);
         Self {
             n,
             bw,
-            m: vec![0.0; n * (bw + 1)],
+            m: &mut buf[..len],
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn add(&mut self, r: usize, c: usize, v: f64) {
         debug_assert!(c >= r && c - r <= self.bw);
         self.m[r * (self.bw + 1) + (c - r)] += v;
     }
 
     /// In-place Cholesky `A = Uᵀ U` (U upper, stored in the band); false if not positive.
+    #[inline(always)]
     fn factor(&mut self) -> bool {
         let (n, bw, w) = (self.n, self.bw, self.bw + 1);
         for k in 0..n {
@@ -172,6 +179,7 @@ impl Banded {
     }
 
     /// Solves `Uᵀ U x = rhs` in place.
+    #[inline(always)]
     fn solve(&self, x: &mut [f64]) {
         let (n, bw, w) = (self.n, self.bw, self.bw + 1);
         for k in 0..n {
@@ -202,10 +210,51 @@ impl Banded {
 /// Fits the height field on the grid `a × b` to `samples` with penalty weight `lambda`
 /// (relative: multiplied by the mean data weight per coefficient).
 pub fn fit(a: Axis, b: Axis, samples: &[Sample], lambda: f64) -> Result<HeightField> {
+    fit_into(a, b, samples, lambda, &mut Vec::new())
+}
+
+/// [`fit`] with the normal equations' storage taken from `band` (kept for the next fit: no
+/// allocation, and no page faults, per fit). Runs the same arithmetic in the same order with
+/// 256-bit vectors where the CPU has AVX2 (no fused multiply-adds: the same numbers).
+pub(super) fn fit_into(
+    a: Axis,
+    b: Axis,
+    samples: &[Sample],
+    lambda: f64,
+    band: &mut Vec<f64>,
+) -> Result<HeightField> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { fit_avx2(a, b, samples, lambda, band) };
+    }
+    fit_impl(a, b, samples, lambda, band)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn fit_avx2(
+    a: Axis,
+    b: Axis,
+    samples: &[Sample],
+    lambda: f64,
+    band: &mut Vec<f64>,
+) -> Result<HeightField> {
+    fit_impl(a, b, samples, lambda, band)
+}
+
+#[inline(always)]
+fn fit_impl(
+    a: Axis,
+    b: Axis,
+    samples: &[Sample],
+    lambda: f64,
+    band: &mut Vec<f64>,
+) -> Result<HeightField> {
     let (na, nb) = (a.len(), b.len());
     let n = na * nb;
     let bw = 3 * nb + 3;
-    let mut normal = Banded::new(n, bw);
+    let mut normal = Banded::new(n, bw, band);
     let mut rhs = vec![0.0; n];
     let mut total_w = 0.0;
     // Sample (ia, ib) touches coefficients base + r·nb + c (r, c < 4); pair (r1 c1, r2 c2)
@@ -329,7 +378,8 @@ mod tests {
     #[test]
     fn banded_cholesky_solves_a_small_system() {
         // Tridiagonal 2, -1: known solution.
-        let mut m = Banded::new(5, 1);
+        let mut buf = Vec::new();
+        let mut m = Banded::new(5, 1, &mut buf);
         for k in 0..5 {
             m.add(k, k, 2.0);
             if k + 1 < 5 {
