@@ -250,6 +250,33 @@ def plan_stroke(
     input (naming the argument) and :class:`FitError` when the depth data cannot support the
     fit.
     """
+    if method == "surface":
+        return _plan_surface(
+            depth,
+            intrinsics,
+            start,
+            end,
+            via,
+            lateral,
+            band_px,
+            step_m,
+            press_depth_m,
+            T_robot_camera,
+            (
+                min_depth_m,
+                max_depth_m,
+                min_points,
+                max_gap_m,
+                max_extrapolation_m,
+                pad_radius_m,
+                band_m,
+                margin_m,
+                knot_m,
+                penalty,
+            ),
+            self_filter,
+            adaptive_penalty,
+        )
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     start_px, end_px = _pixel("start", start), _pixel("end", end)
@@ -257,33 +284,6 @@ def plan_stroke(
     capsules = None if self_filter is None else _filter_args(self_filter)
     step = _number("step_m", step_m)
     press = _number("press_depth_m", press_depth_m)
-    if method == "surface":
-        return _plan_surface(
-            arr,
-            intrinsics,
-            start_px,
-            end_px,
-            via,
-            lateral,
-            band_px,
-            step,
-            press,
-            T_robot_camera,
-            (
-                _number("min_depth_m", min_depth_m),
-                _number("max_depth_m", max_depth_m),
-                50 if min_points is None else _count("min_points", min_points, 0, 1_000_000),
-                _number("max_gap_m", max_gap_m),
-                _number("max_extrapolation_m", max_extrapolation_m),
-                _number("pad_radius_m", pad_radius_m),
-                _number("band_m", band_m),
-                _number("margin_m", margin_m),
-                _number("knot_m", knot_m),
-                _number("penalty", penalty),
-            ),
-            capsules,
-            _flag("adaptive_penalty", adaptive_penalty),
-        )
     if lateral not in LATERAL:
         raise InputError(f"lateral must be one of {', '.join(LATERAL)}, got {lateral!r}")
     if len(via) != 0:
@@ -362,31 +362,88 @@ def _roll(tangent: NDArray[np.float64], normal: NDArray[np.float64]) -> NDArray[
     return np.asarray(np.arctan2(np.sum(normal * b, axis=1), -normal[:, 2]), dtype=np.float64)
 
 
+#: The names of ``_plan_surface``'s ``numbers``, in order.
+_SURFACE_NUMBERS = (
+    "min_depth_m",
+    "max_depth_m",
+    "min_points",
+    "max_gap_m",
+    "max_extrapolation_m",
+    "pad_radius_m",
+    "band_m",
+    "margin_m",
+    "knot_m",
+    "penalty",
+)
+_U16, _F32 = np.dtype(np.uint16), np.dtype(np.float32)
+
+
 def _plan_surface(
-    arr: NDArray[Any],
+    depth: object,
     intrinsics: Intrinsics,
-    start_px: tuple[float, float],
-    end_px: tuple[float, float],
+    start: object,
+    end: object,
     via: Sequence[Sequence[float]],
     lateral: str,
     band_px: object,
-    step: float,
-    press: float,
+    step_m: object,
+    press_depth_m: object,
     T_robot_camera: object,
-    numbers: tuple[float, float, int, float, float, float, float, float, float, float],
-    capsules: Any,
-    adaptive_penalty: bool,
+    numbers: tuple[object, ...],
+    self_filter: SelfFilter | None,
+    adaptive_penalty: object,
 ) -> StrokePlan:
+    """``plan_stroke(method="surface")``: the arguments checked as there (the common case —
+    a native uint16/float32 frame of the right shape, float settings, pixel tuples of floats
+    — by identity and type tests alone: on a cache the 2 ms core call has just flushed, every
+    Python line here costs), the core's dict made the plan's."""
+    if type(start) is tuple and len(start) == 2 and type(start[0]) is type(start[1]) is float:
+        start_px = cast("tuple[float, float]", start)
+    else:
+        start_px = _pixel("start", start)
+    if type(end) is tuple and len(end) == 2 and type(end[0]) is type(end[1]) is float:
+        end_px = cast("tuple[float, float]", end)
+    else:
+        end_px = _pixel("end", end)
+    if (
+        type(depth) is np.ndarray
+        and (depth.dtype is _U16 or depth.dtype is _F32)
+        and depth.shape == (intrinsics.height, intrinsics.width)
+    ):
+        arr: NDArray[Any] = depth
+    else:
+        arr = as_depth_array(depth, intrinsics)
+    capsules = None if self_filter is None else _filter_args(self_filter)
+    step = step_m if type(step_m) is float else _number("step_m", step_m)
+    press = (
+        press_depth_m if type(press_depth_m) is float else _number("press_depth_m", press_depth_m)
+    )
+    checked = [
+        v if type(v) is float else _number(name, v)
+        for name, v in zip(_SURFACE_NUMBERS, numbers, strict=True)
+        if name != "min_points"
+    ]
+    min_d, max_d, max_gap, max_extra, pad, band, margin, knot, penalty = checked
+    min_points = numbers[2]
+    points = 50 if min_points is None else _count("min_points", min_points, 0, 1_000_000)
+    adaptive = (
+        adaptive_penalty
+        if type(adaptive_penalty) is bool
+        else _flag("adaptive_penalty", adaptive_penalty)
+    )
     # lateral and band_px shape the cubic/linear profile only (the surface's band is band_m),
     # but they are still checked, so a typo is refused whatever the method.
     if lateral not in LATERAL:
         raise InputError(f"lateral must be one of {', '.join(LATERAL)}, got {lateral!r}")
-    _count("band_px", band_px, 0, 50)
-    try:
-        via_px = tuple(_pixel(f"via[{i}]", p) for i, p in enumerate(via))
-    except TypeError:
-        raise InputError(f"via must be a sequence of pixels (u, v), got {via!r}") from None
-    min_d, max_d, min_points, max_gap, max_extra, pad, band, margin, knot, penalty = numbers
+    if not (type(band_px) is int and 0 <= band_px <= 50):
+        _count("band_px", band_px, 0, 50)
+    if type(via) is tuple and len(via) == 0:
+        via_px: tuple[tuple[float, float], ...] = ()
+    else:
+        try:
+            via_px = tuple(_pixel(f"via[{i}]", p) for i, p in enumerate(via))
+        except TypeError:
+            raise InputError(f"via must be a sequence of pixels (u, v), got {via!r}") from None
     if T_robot_camera is None:
         frame, T = "camera", _IDENTITY
         transform = None
@@ -412,40 +469,23 @@ def _plan_surface(
         min_depth_m=min_d,
         max_depth_m=max_d,
         press_depth_m=press,
-        min_points=min_points,
+        min_points=points,
         max_gap_m=max_gap,
         max_extrapolation_m=max_extra,
         penalty=penalty,
-        adaptive_penalty=adaptive_penalty,
+        adaptive_penalty=adaptive,
         robot_capsules=capsules,
         transform=transform,
     )
-    c = raw["coefficients"]
-    # The core returns the arrays read-only already.
-    return _new_plan(
-        method="surface",
-        frame=frame,
-        coefficients=(c[0], c[1], c[2], c[3]),
-        fit_rms_m=raw["fit_rms_m"],
-        n_points=raw["n_points"],
-        n_inliers=raw["n_inliers"],
-        max_gap_m=raw["max_gap_m"],
-        start_px=start_px,
-        end_px=end_px,
-        s_m=raw["s_m"],
-        waypoints_camera=raw["waypoints_camera"],
-        tilt_rad=raw["tilt_rad"],
-        roll_rad=raw["roll_rad"],
-        normals_camera=raw["normals_camera"],
-        positions=raw["positions"],
-        poses=raw["poses"],
-        normals=raw["normals"],
-        press_depth_m=press,
-        step_m=step,
-        profile_sz_m=raw["profile_sz_m"],
-        inlier_mask=raw["inlier_mask"],
-        T_frame_camera=T,
-        via_px=via_px,
-        arc_m=raw["arc_m"],
-        pad_radius_m=pad,
-    )
+    # The core's dict holds the plan's other fields under their names, arrays read-only.
+    raw["frame"] = frame
+    raw["start_px"] = start_px
+    raw["end_px"] = end_px
+    raw["press_depth_m"] = press
+    raw["step_m"] = step
+    raw["T_frame_camera"] = T
+    raw["via_px"] = via_px
+    raw["pad_radius_m"] = pad
+    plan = object.__new__(StrokePlan)
+    object.__setattr__(plan, "__dict__", raw)
+    return plan

@@ -128,9 +128,10 @@ pub fn plan_on_surface(
     let mut acc = 0.0;
     let caster = Caster::new(&surface);
     let mut depths: Vec<f64> = Vec::with_capacity(m + 1);
+    let mut cursor = 0;
     for k in 0..=m {
         let l = l0 + (l1 - l0) * k as f64 / m as f64;
-        let (px, _) = curve.at(l);
+        let (px, _) = curve.at_from(l, &mut cursor);
         // Newton starts from the depth the last two casts extrapolate to (the last one's
         // for the second).
         let depth = match depths[..] {
@@ -170,13 +171,14 @@ pub fn plan_on_surface(
     }
     let mut ab = Vec::with_capacity(arc_m.len());
     let mut k = 0;
+    let mut cursor = 0;
     for &s in &arc_m {
         while k + 2 < arc.len() && arc[k + 1] < s {
             k += 1;
         }
         let t = ((s - arc[k]) / (arc[k + 1] - arc[k]).max(1e-15)).clamp(0.0, 1.0);
         let l = lpx[k] + t * (lpx[k + 1] - lpx[k]);
-        let (px, _) = curve.at(l);
+        let (px, _) = curve.at_from(l, &mut cursor);
         let start = depths[k] + t * (depths[k + 1] - depths[k]);
         let Some((a, b, _)) = caster.cast(intrinsics, px, Some(start)) else {
             return Err(Error::OffSurface {
@@ -187,18 +189,18 @@ pub fn plan_on_surface(
         };
         ab.push((a, b));
     }
-    let points: Vec<Vector3<f64>> = ab.iter().map(|&(a, b)| surface.point(a, b)).collect();
+    // One evaluation per waypoint gives its point and the disc's centre normal.
+    let rule = DiscRule::new(config.pad_radius_m);
+    let (points, normals): (Vec<Vector3<f64>>, Vec<Vector3<f64>>) = ab
+        .iter()
+        .map(|&(a, b)| surface.point_and_pad_normal(a, b, &rule))
+        .unzip();
     let segment = Segment {
         start_px: pixels[0],
         end_px: pixels[pixels.len() - 1],
     };
     let frame = StrokeFrame::of_segment(&segment, intrinsics);
     let count = points.len();
-    let rule = DiscRule::new(config.pad_radius_m);
-    let normals: Vec<Vector3<f64>> = ab
-        .iter()
-        .map(|&(a, b)| surface.pad_normal_with(a, b, &rule))
-        .collect();
     let (poses, roll) = path_tool_poses(&points, &normals, &surface.e1, config.press_depth_m);
     let s_m: Vec<f64> = points.iter().map(|p| p.dot(&frame.s_axis)).collect();
     let mut tilt = Vec::with_capacity(count);

@@ -10,6 +10,7 @@ use backstroke_core::Error;
 use nalgebra::{IsometryMatrix3, Vector3};
 use ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray, PyArray1, PyArray3, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -45,6 +46,8 @@ fn read_only<T: numpy::Element, D: ndarray::Dimension>(
     a
 }
 
+/// The plan as the dict `backstroke.StrokePlan` is filled from: its fields' names (the ones
+/// Python knows — pixels, frame, settings — are added there), every array read-only.
 fn plan_dict<'py>(
     py: Python<'py>,
     plan: SurfacePlan,
@@ -52,13 +55,13 @@ fn plan_dict<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let s = &plan.surface;
-    d.set_item("method", "surface")?;
-    d.set_item("coefficients", plan.coefficients.to_vec())?;
-    d.set_item("fit_rms_m", s.rms_m)?;
-    d.set_item("fit_scale_m", s.scale_m)?;
-    d.set_item("n_points", s.n_points)?;
-    d.set_item("n_inliers", s.n_inliers)?;
-    d.set_item("max_gap_m", s.max_gap_m)?;
+    let c = plan.coefficients;
+    d.set_item(intern!(py, "method"), intern!(py, "surface"))?;
+    d.set_item(intern!(py, "coefficients"), (c[0], c[1], c[2], c[3]))?;
+    d.set_item(intern!(py, "fit_rms_m"), s.rms_m)?;
+    d.set_item(intern!(py, "n_points"), s.n_points)?;
+    d.set_item(intern!(py, "n_inliers"), s.n_inliers)?;
+    d.set_item(intern!(py, "max_gap_m"), s.max_gap_m)?;
     let centre: Vec<f64> = s
         .centre_line
         .iter()
@@ -66,7 +69,7 @@ fn plan_dict<'py>(
         .collect();
     let rows = centre.len() / 2;
     d.set_item(
-        "profile_sz_m",
+        intern!(py, "profile_sz_m"),
         read_only(
             Array2::from_shape_vec((rows, 2), centre)
                 .expect("2 a row")
@@ -75,35 +78,20 @@ fn plan_dict<'py>(
     )?;
     let mask: Vec<bool> = s.centre_line.iter().map(|(_, m)| *m).collect();
     d.set_item(
-        "inlier_mask",
+        intern!(py, "inlier_mask"),
         read_only(Array1::from(mask).into_pyarray(py)),
     )?;
+    let vector = |v: Vec<f64>| read_only(Array1::from(v).into_pyarray(py));
+    d.set_item(intern!(py, "arc_m"), vector(plan.arc_m))?;
+    d.set_item(intern!(py, "s_m"), vector(plan.s_m))?;
+    d.set_item(intern!(py, "tilt_rad"), vector(plan.tilt_rad))?;
+    d.set_item(intern!(py, "roll_rad"), vector(plan.roll_rad))?;
     d.set_item(
-        "surface_frame",
-        [s.origin, s.e1, s.e2, s.n0]
-            .iter()
-            .map(|v| [v.x, v.y, v.z])
-            .collect::<Vec<_>>(),
-    )?;
-    d.set_item(
-        "arc_m",
-        read_only(Array1::from(plan.arc_m).into_pyarray(py)),
-    )?;
-    d.set_item("s_m", read_only(Array1::from(plan.s_m).into_pyarray(py)))?;
-    d.set_item(
-        "tilt_rad",
-        read_only(Array1::from(plan.tilt_rad).into_pyarray(py)),
-    )?;
-    d.set_item(
-        "roll_rad",
-        read_only(Array1::from(plan.roll_rad).into_pyarray(py)),
-    )?;
-    d.set_item(
-        "waypoints_camera",
+        intern!(py, "waypoints_camera"),
         read_only(rows3(&plan.waypoints_camera).into_pyarray(py)),
     )?;
     d.set_item(
-        "normals_camera",
+        intern!(py, "normals_camera"),
         read_only(rows3(&plan.normals_camera).into_pyarray(py)),
     )?;
     let poses: Vec<IsometryMatrix3<f64>> = match t {
@@ -115,10 +103,16 @@ fn plan_dict<'py>(
         None => plan.normals_camera,
     };
     let positions: Vec<Vector3<f64>> = poses.iter().map(|p| p.translation.vector).collect();
-    d.set_item("positions", read_only(rows3(&positions).into_pyarray(py)))?;
-    d.set_item("normals", read_only(rows3(&normals).into_pyarray(py)))?;
     d.set_item(
-        "poses",
+        intern!(py, "positions"),
+        read_only(rows3(&positions).into_pyarray(py)),
+    )?;
+    d.set_item(
+        intern!(py, "normals"),
+        read_only(rows3(&normals).into_pyarray(py)),
+    )?;
+    d.set_item(
+        intern!(py, "poses"),
         read_only(pose_matrices_array(&poses).into_pyarray(py)),
     )?;
     Ok(d)

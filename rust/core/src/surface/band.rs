@@ -146,8 +146,9 @@ impl Lattice {
         p.reserve(ni * nj);
         let mut n_valid = 0;
         let hole = [f64::NAN; 3];
+        let mut cursor = 0;
         for i in 0..ni {
-            let (c, t) = curve.at(i as f64 * stride);
+            let (c, t) = curve.at_from(i as f64 * stride, &mut cursor);
             let across = [-t[1], t[0]];
             for j in -half..=half {
                 let d = j as f64 * stride;

@@ -186,6 +186,30 @@ impl ImageCurve {
             Ok(i) => i.min(self.points.len() - 2),
             Err(i) => i.saturating_sub(1).min(self.points.len() - 2),
         };
+        self.on_segment(i, l)
+    }
+
+    /// [`Self::at`] for arc lengths visited in increasing order: `cursor` (start at 0) is the
+    /// segment of the last call, searched forward from instead of bisecting the whole curve.
+    pub fn at_from(&self, l: f64, cursor: &mut usize) -> ([f64; 2], [f64; 2]) {
+        let l = l.clamp(0.0, self.length_px());
+        let last = self.points.len() - 2;
+        let mut i = (*cursor).min(last);
+        if self.arc_px[i] > l {
+            // Not increasing after all: the general search.
+            *cursor = 0;
+            return self.at(l);
+        }
+        // The segment `at` picks on a strictly increasing arc: the last i with arc[i] ≤ l.
+        while i < last && self.arc_px[i + 1] <= l {
+            i += 1;
+        }
+        *cursor = i;
+        self.on_segment(i, l)
+    }
+
+    #[inline]
+    fn on_segment(&self, i: usize, l: f64) -> ([f64; 2], [f64; 2]) {
         let (a, b) = (self.points[i], self.points[i + 1]);
         let seg = (self.arc_px[i + 1] - self.arc_px[i]).max(1e-12);
         let t = ((l - self.arc_px[i]) / seg).clamp(0.0, 1.0);
@@ -213,6 +237,23 @@ mod tests {
             .any(|p| (p[0] - 130.0).abs() < 1e-9 && (p[1] - 150.0).abs() < 1e-9));
         assert!((l0 - 10.0).abs() < 1e-9);
         assert!((c.length_px() - l1 - 10.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_cursor_finds_what_the_search_finds() {
+        let px = [[100.0, 50.0], [130.0, 150.0], [100.0, 250.0]];
+        let (c, _, _) = ImageCurve::through(&px, 10.0);
+        let mut cursor = 0;
+        let n = 997;
+        for k in 0..=n {
+            let l = -3.0 + (c.length_px() + 6.0) * k as f64 / n as f64;
+            assert_eq!(c.at_from(l, &mut cursor), c.at(l), "at {l}");
+        }
+        // Going back falls back to the search.
+        assert_eq!(c.at_from(5.0, &mut cursor), c.at(5.0));
+        for &l in &c.arc_px.clone() {
+            assert_eq!(c.at_from(l, &mut cursor), c.at(l));
+        }
     }
 
     #[test]

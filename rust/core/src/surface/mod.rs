@@ -570,6 +570,26 @@ impl Surface {
         self.pad_normal_with(a, b, &DiscRule::new(radius_m))
     }
 
+    /// [`Self::point`] and [`Self::pad_normal_with`] at `(a, b)` from one evaluation there.
+    pub(crate) fn point_and_pad_normal(
+        &self,
+        a: f64,
+        b: f64,
+        rule: &DiscRule,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let [h, ha, hb] = self.field.eval(a, b);
+        let point = self.origin + self.e1 * a + self.e2 * b + self.n0 * h;
+        let centre = (self.n0 - self.e1 * ha - self.e2 * hb).normalize();
+        let Some(offsets) = &rule.offsets else {
+            return (point, centre);
+        };
+        let mut acc = centre * 2.0;
+        for &(da, db) in offsets {
+            acc += self.normal(a + da, b + db);
+        }
+        (point, acc.normalize())
+    }
+
     /// [`Self::pad_normal`] with the rule's points precomputed.
     pub(crate) fn pad_normal_with(&self, a: f64, b: f64, rule: &DiscRule) -> Vector3<f64> {
         let Some(offsets) = &rule.offsets else {
