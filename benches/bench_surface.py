@@ -137,7 +137,7 @@ def main() -> None:
         step_m=0.001,
         band_m=0.04,
         margin_m=0.03,
-        knot_m=0.02,
+        knot_m=backstroke.plan.DEFAULT_KNOT_M,
         pad_radius_m=backstroke.plan.DEFAULT_PAD_RADIUS_M,
         min_depth_m=0.1,
         max_depth_m=10.0,
@@ -145,6 +145,7 @@ def main() -> None:
         min_points=50,
         max_gap_m=0.03,
         max_extrapolation_m=0.01,
+        penalty=backstroke.plan.DEFAULT_PENALTY,
     )
     bare_s = per_call_s(lambda: _core.plan_surface_stroke(*args, [START, END], **kw))
     api_s = per_call_s(lambda: backstroke.plan_stroke(DEPTH, K, START, END))

@@ -90,26 +90,28 @@ fn plan_dict<'py>(
         intern!(py, "waypoints_camera"),
         read_only(rows3(&plan.waypoints_camera).into_pyarray(py)),
     )?;
-    d.set_item(
-        intern!(py, "normals_camera"),
-        read_only(rows3(&plan.normals_camera).into_pyarray(py)),
-    )?;
+    let normals_camera = read_only(rows3(&plan.normals_camera).into_pyarray(py));
+    d.set_item(intern!(py, "normals_camera"), &normals_camera)?;
     let poses: Vec<IsometryMatrix3<f64>> = match t {
         Some(t) => plan.poses_camera.iter().map(|p| t * p).collect(),
         None => plan.poses_camera,
     };
-    let normals: Vec<Vector3<f64>> = match t {
-        Some(t) => plan.normals_camera.iter().map(|n| t.rotation * n).collect(),
-        None => plan.normals_camera,
-    };
+    // In the camera frame the normals are the camera-frame normals: one read-only array.
+    match t {
+        Some(t) => {
+            let normals: Vec<Vector3<f64>> =
+                plan.normals_camera.iter().map(|n| t.rotation * n).collect();
+            d.set_item(
+                intern!(py, "normals"),
+                read_only(rows3(&normals).into_pyarray(py)),
+            )?;
+        }
+        None => d.set_item(intern!(py, "normals"), &normals_camera)?,
+    }
     let positions: Vec<Vector3<f64>> = poses.iter().map(|p| p.translation.vector).collect();
     d.set_item(
         intern!(py, "positions"),
         read_only(rows3(&positions).into_pyarray(py)),
-    )?;
-    d.set_item(
-        intern!(py, "normals"),
-        read_only(rows3(&normals).into_pyarray(py)),
     )?;
     d.set_item(
         intern!(py, "poses"),
