@@ -111,7 +111,36 @@ pub fn plan_surface_stroke(
 }
 
 /// The rest of [`plan_surface_stroke`] once the surface exists.
+///
+/// Compiled twice: where the CPU has AVX2 that build runs (the same arithmetic in the same
+/// order, no fused multiply-adds: the same numbers).
 pub fn plan_on_surface(
+    surface: Surface,
+    intrinsics: &Intrinsics,
+    pixels: &[[f64; 2]],
+    config: &SurfacePlanConfig,
+) -> Result<SurfacePlan> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { plan_on_surface_avx2(surface, intrinsics, pixels, config) };
+    }
+    plan_on_surface_impl(surface, intrinsics, pixels, config)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn plan_on_surface_avx2(
+    surface: Surface,
+    intrinsics: &Intrinsics,
+    pixels: &[[f64; 2]],
+    config: &SurfacePlanConfig,
+) -> Result<SurfacePlan> {
+    plan_on_surface_impl(surface, intrinsics, pixels, config)
+}
+
+#[inline(always)]
+fn plan_on_surface_impl(
     surface: Surface,
     intrinsics: &Intrinsics,
     pixels: &[[f64; 2]],

@@ -48,6 +48,7 @@ impl<'a> Caster<'a> {
     }
 
     /// See [`Surface::cast_from`].
+    #[inline(always)]
     pub(crate) fn cast(
         &self,
         intrinsics: &Intrinsics,

@@ -543,14 +543,14 @@ impl Surface {
     }
 
     /// The camera-frame point of the surface at plane coordinates `(a, b)` (metres).
-    #[inline]
+    #[inline(always)]
     pub fn point(&self, a: f64, b: f64) -> Vector3<f64> {
         let [h, _, _] = self.field.eval(a, b);
         self.origin + self.e1 * a + self.e2 * b + self.n0 * h
     }
 
     /// The outward unit normal at `(a, b)`.
-    #[inline]
+    #[inline(always)]
     pub fn normal(&self, a: f64, b: f64) -> Vector3<f64> {
         let [_, ha, hb] = self.field.eval(a, b);
         (self.n0 - self.e1 * ha - self.e2 * hb).normalize()
@@ -571,6 +571,7 @@ impl Surface {
     }
 
     /// [`Self::point`] and [`Self::pad_normal_with`] at `(a, b)` from one evaluation there.
+    #[inline(always)]
     pub(crate) fn point_and_pad_normal(
         &self,
         a: f64,

@@ -93,7 +93,7 @@ pub struct HeightField {
 
 impl HeightField {
     /// `h`, `∂h/∂a`, `∂h/∂b` at `(a, b)` (metres; outside the grid the edge pieces continue).
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, a: f64, b: f64) -> [f64; 3] {
         let (ia, ba, da) = self.a.eval(a);
         let (ib, bb, db) = self.b.eval(b);
