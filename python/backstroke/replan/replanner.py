@@ -8,6 +8,7 @@ import math
 import time
 from collections import Counter
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,6 +68,24 @@ def _pixel(name: str, px: object) -> tuple[float, float]:
     return float(arr[0]), float(arr[1])
 
 
+def _link_chain(shapes: ArmShapes) -> _core.LinkChain:
+    """The core's link chain of ``shapes`` (its steps, axes and root, as
+    :meth:`ArmShapes.link_poses` walks them)."""
+    steps = shapes._steps
+    axes = np.zeros((6, 3))
+    for k, axis in shapes._axes.items():
+        axes[k] = axis
+    return _core.LinkChain(
+        [int(p) for p, _, _, _ in steps],
+        np.ascontiguousarray(np.array([o for _, o, _, _ in steps], dtype=np.float64)),
+        [int(k) for _, _, k, _ in steps],
+        [int(r) for _, _, _, r in steps],
+        axes,
+        np.asarray(shapes._T_base_root, dtype=np.float64),
+        len(shapes.link_names),
+    )
+
+
 class Replanner(_PathMixin):
     """Replans the rest of a stroke on every depth frame (see the module doc).
 
@@ -102,10 +121,17 @@ class Replanner(_PathMixin):
         self.end_px = _pixel("end_px", end_px)
         self.shapes = arm_shapes or ArmShapes.from_urdf()
         self._core_shapes = [sh.as_core() for sh in self.shapes.shapes]
+        self._chain = _link_chain(self.shapes)
+        self._pad_link = self.shapes.pad_link
+        self._tool0_link = self.shapes.link_names.index("tool0")
         self.events: list[ReplanEvent] = []
         self.counts: Counter[str] = Counter()
         self.latencies_s: list[float] = []
         """Wall time of every update that had a frame (s)."""
+        self.cpu_latencies_s: list[float] = []
+        """This thread's CPU time in each of those updates (s): the wall time less the time
+        the OS ran something else (on a loaded machine the difference is the machine's)."""
+        self._cpu0 = 0.0
         self.plan: StrokePlan | None = None
         """The reference plan (the stroke's shape captured once)."""
         self.trajectory: JointTrajectory | None = None
@@ -113,6 +139,10 @@ class Replanner(_PathMixin):
         self.coefficients: tuple[float, float, float, float] | None = None
         """The stroke curve of the last good frame (camera frame)."""
         self._lines: list[_Line] = []
+        self._line_rows: NDArray[np.int64] = np.empty(0, dtype=np.int64)
+        self._line_cols: NDArray[np.int64] = np.empty(0, dtype=np.int64)
+        """Rows and columns of every line's pixels, concatenated (the frozen-frame check and
+        the raw valid count gather them in one go)."""
         self._good: tuple[float, float, float] | None = None  # (t, a, b) of the last good fit
         self._good_now_s = -math.inf
         """Local time (``now_s``) the last good plan was made: the stale stop's clock (s)."""
@@ -191,6 +221,8 @@ class Replanner(_PathMixin):
                 continue
             lines.append(self._line(start, end, g.coefficients))
         self.plan, self._lines = plan, lines
+        self._line_rows = np.concatenate([ln.pixels[0] for ln in lines])
+        self._line_cols = np.concatenate([ln.pixels[1] for ln in lines])
         self.coefficients = plan.coefficients
         self._good = (t_s, 0.0, 0.0)
         self._good_now_s = t_s
@@ -270,6 +302,13 @@ class Replanner(_PathMixin):
             )
         except BackstrokeError:  # a frame the core refuses has no samples on any line
             return [np.empty((0, 2)) for _ in self._lines]
+
+    def _link_poses(self, q: F64) -> F64:
+        """(L, 4, 4) the arm's link poses in the base frame at joints ``q`` (rad), as
+        :meth:`ArmShapes.link_poses` (tested equal) but posed in the core."""
+        out = self._chain.poses(q)
+        out[self._pad_link] = out[self._tool0_link]
+        return out
 
     def _self_filter(self, q: F64) -> SelfFilter:
         return SelfFilter(
@@ -375,6 +414,7 @@ class Replanner(_PathMixin):
         self, depth: NDArray[np.generic] | None, ts: float, q: F64, now: float
     ) -> ReplanResult:
         wall0 = time.perf_counter()
+        self._cpu0 = time.thread_time()
         assert self.plan is not None
         self._undo = None
         tracking = self._tracking
@@ -388,7 +428,8 @@ class Replanner(_PathMixin):
             return self._keep_or_stop(now, "timestamp", problem, wall0)
         self._last_frame_s = ts
         c = self.config
-        line_px = np.concatenate([arr[line.pixels] for line in self._lines])
+        # every line's pixels, one gather
+        line_px: NDArray[Any] = arr[self._line_rows, self._line_cols]
         last_px, self._last_line_px = self._last_line_px, line_px
         if (
             c.refuse_repeated_frames
@@ -409,7 +450,7 @@ class Replanner(_PathMixin):
         )
         capsules = (
             self._core_shapes,
-            self.shapes.link_poses(q),
+            self._link_poses(q),
             self.T_robot_camera,
             c.self_filter_margin_m,
         )
@@ -418,7 +459,8 @@ class Replanner(_PathMixin):
             if len(prof):
                 s, z = prof[:, 0], prof[:, 1]
                 s_all.append(s)
-                r_all.append(z - np.polyval(line.reference, s))
+                c3, c2, c1, c0 = line.reference  # z(s) = c3·s³ + c2·s² + c1·s + c0 (Horner)
+                r_all.append(z - (((c3 * s + c2) * s + c1) * s + c0))
         n = sum(len(s) for s in s_all)
         if n < c.min_points:
             if raw_valid >= c.min_points:
@@ -524,6 +566,7 @@ class Replanner(_PathMixin):
         self._good_now_s = good_now  # type: ignore[assignment]
         self.coefficients = coef  # type: ignore[assignment]
         self._undo = None
+        self._cpu0 = time.thread_time()
         return self._keep_or_stop(now, "late", why, time.perf_counter())
 
     def _keep_or_stop(self, now: float, kind: str, detail: str, wall0: float) -> ReplanResult:
@@ -560,6 +603,8 @@ class Replanner(_PathMixin):
         if record:
             self._log(t_s, kind, detail)
         latency = time.perf_counter() - wall0
+        cpu = time.thread_time() - self._cpu0
         if kind not in ("missing", "late") and record:
             self.latencies_s.append(latency)
+            self.cpu_latencies_s.append(cpu)
         return ReplanResult(kind, trajectory, stop, detail, latency, offset, coef)

@@ -9,8 +9,10 @@ use pyo3::prelude::*;
 mod camera;
 mod errors;
 mod kinematics;
+mod link_chain;
 mod resample;
 mod scene;
+mod splice;
 mod stroke;
 mod surface;
 
@@ -22,6 +24,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     surface::register(m)?;
     scene::register(m)?;
     kinematics::register(m)?;
+    link_chain::register(m)?;
     resample::register(m)?;
+    splice::register(m)?;
     Ok(())
 }
