@@ -47,6 +47,7 @@ import multiprocessing as mp
 import os
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -56,6 +57,7 @@ from scipy.spatial import cKDTree
 
 import backstroke
 from backstroke.bodies import SUBDIVISIONS, BodyMesh, list_samples, load_body, place_body
+from backstroke.bodies.placement import Placement
 from backstroke.bodies.render import BodyRenderer
 from backstroke.camera import deproject
 from backstroke.still import plan_depth
@@ -179,6 +181,41 @@ def measure_frame(
     return out
 
 
+def placed_views(
+    body: BodyMesh,
+    strokes: tuple[tuple[str, str, float, float], ...],
+    drops_m: tuple[float, ...],
+    distance_m: float,
+) -> Iterator[tuple[str, float, Placement, BodyMesh, BodyRenderer, F64]]:
+    """Per stroke × camera drop: ``(stroke, drop_m, placement, world, renderer,
+    T_world_camera)``. One world (the first placement's) and one renderer serve every view:
+    each placement moves the body and its camera together, so its camera (4, 4) is
+    re-expressed in that world. The renderer is closed when the views are done."""
+    world: BodyMesh | None = None
+    renderer: BodyRenderer | None = None
+    T_world0_body = np.eye(4)
+    try:
+        for sname, direction, offset, length in strokes:
+            for drop in drops_m:
+                placement = place_body(
+                    body,
+                    offset_m=offset,
+                    length_m=length,
+                    direction=direction,
+                    camera_distance_m=distance_m,
+                    camera_drop_m=drop,
+                )
+                if world is None or renderer is None:
+                    world = placement.body_world()
+                    T_world0_body = placement.T_world_body
+                    renderer = BodyRenderer(world, placement.intrinsics)
+                T = T_world0_body @ np.linalg.inv(placement.T_world_body)
+                yield sname, drop, placement, world, renderer, T @ placement.T_world_camera
+    finally:
+        if renderer is not None:
+            renderer.close()
+
+
 def body_cases(
     spec: str,
     name: str,
@@ -198,61 +235,36 @@ def body_cases(
 
     body = load_body(spec, subdivisions=subdivide)
     cases: list[Case] = []
-    # One world (the first placement's) and one renderer for every case: each placement moves
-    # the body and its camera together, so its camera is re-expressed in that world.
-    world: BodyMesh | None = None
-    renderer: BodyRenderer | None = None
-    T_world0_body = np.eye(4)
-    try:
-        for sname, direction, offset, length in strokes:
-            for drop in drops_m:
-                placement = place_body(
-                    body,
-                    offset_m=offset,
-                    length_m=length,
-                    direction=direction,
-                    camera_distance_m=distance_m,
-                    camera_drop_m=drop,
-                )
-                if world is None:
-                    world = placement.body_world()
-                    T_world0_body = placement.T_world_body
-                    renderer = BodyRenderer(world, placement.intrinsics)
-                assert renderer is not None
-                T = T_world0_body @ np.linalg.inv(placement.T_world_body)
-                T = T @ placement.T_world_camera
-                exact = renderer.render_true_m(T)
-                noisy = [
-                    renderer.frame(T, seed + i, D435_NOISE).depth for i in range(max(frames, 1))
-                ]
-                # the planner's own path: the frames' mean unless the back moved (still here)
-                averaged = plan_depth(noisy, placement.intrinsics)
-                if averaged.frames_used != len(noisy):
-                    raise RuntimeError(f"{name}: {averaged.note}")
-                depth_of = {
-                    "1 frame": noisy[0],
-                    "N frames": averaged.depth,
-                    "noise-free": exact,
-                }
-                for kind in kinds:
-                    errs = measure_frame(
-                        depth_of[kind],
-                        placement,
-                        world,
-                        T,
-                        peers=kind != "noise-free",
-                        max_nn=max_nn,
-                        pad_radius_m=0.0 if kind == "noise-free" else pad_radius_m,
-                    )
-                    worst = {
-                        m: float(np.argmax(e) / max(len(e) - 1, 1))
-                        for m, e in errs.items()
-                        if np.isfinite(e).all()
-                    }
-                    cases.append(Case(name, sname, drop, kind, errs, worst))
-    finally:
-        if renderer is not None:
-            renderer.close()
+    for sname, drop, placement, world, renderer, T in placed_views(
+        body, strokes, drops_m, distance_m
+    ):
+        exact = renderer.render_true_m(T)
+        noisy = [renderer.frame(T, seed + i, D435_NOISE).depth for i in range(max(frames, 1))]
+        # the planner's own path: the frames' mean unless the back moved (still here)
+        averaged = plan_depth(noisy, placement.intrinsics)
+        if averaged.frames_used != len(noisy):
+            raise RuntimeError(f"{name}: {averaged.note}")
+        depth_of = {
+            "1 frame": noisy[0],
+            "N frames": averaged.depth,
+            "noise-free": exact,
+        }
+        for kind in kinds:
+            errs = measure_frame(
+                depth_of[kind],
+                placement,
+                world,
+                T,
+                peers=kind != "noise-free",
+                max_nn=max_nn,
+                pad_radius_m=0.0 if kind == "noise-free" else pad_radius_m,
+            )
+            worst = {
+                m: float(np.argmax(e) / max(len(e) - 1, 1))
+                for m, e in errs.items()
+                if np.isfinite(e).all()
+            }
+            cases.append(Case(name, sname, drop, kind, errs, worst))
     return cases
 
 

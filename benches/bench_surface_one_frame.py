@@ -39,11 +39,10 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_surface_accuracy import STROKES, _cloud, _errors, smooth_body  # noqa: E402
+from bench_surface_accuracy import STROKES, _cloud, _errors, placed_views  # noqa: E402
 
 import backstroke  # noqa: E402
-from backstroke.bodies import load_body, place_body  # noqa: E402
-from backstroke.bodies.render import BodyRenderer  # noqa: E402
+from backstroke.bodies import load_body  # noqa: E402
 
 F64 = NDArray[np.float64]
 TUNING = ("female_young_thin_seated", "female_middle_heavy_seated", "male_middle_average_seated")
@@ -55,40 +54,25 @@ def body_frames(name: str, distance_m: float, seeds: int) -> tuple[Any, list[dic
     """The world mesh and, per stroke × camera, the placement, exact depth and noisy frames."""
     from backstroke.sim.depth_camera import D435_NOISE
 
-    body = smooth_body(load_body(f"sample:{name}"), 2)
-    world, renderer, T0 = None, None, np.eye(4)
+    body = load_body(f"sample:{name}")  # refined to its smooth surface (Loop ×2)
+    world: Any = None
     cases: list[dict[str, Any]] = []
-    try:
-        for sname, direction, offset, length in STROKES:
-            for drop in (0.0, 0.2):
-                pl = place_body(
-                    body,
-                    offset_m=offset,
-                    length_m=length,
-                    direction=direction,
-                    camera_distance_m=distance_m,
-                    camera_drop_m=drop,
-                )
-                if world is None:
-                    world, T0 = pl.body_world(), pl.T_world_body
-                    renderer = BodyRenderer(world, pl.intrinsics)
-                assert renderer is not None
-                T = T0 @ np.linalg.inv(pl.T_world_body) @ pl.T_world_camera
-                cases.append(
-                    {
-                        "stroke": sname,
-                        "drop": drop,
-                        "k": pl.intrinsics,
-                        "start": pl.start_px,
-                        "end": pl.end_px,
-                        "T": T,
-                        "exact": renderer.render_true_m(T),
-                        "noisy": [renderer.frame(T, s, D435_NOISE).depth for s in range(seeds)],
-                    }
-                )
-    finally:
-        if renderer is not None:
-            renderer.close()
+    for sname, drop, pl, view_world, renderer, T in placed_views(
+        body, STROKES, (0.0, 0.2), distance_m
+    ):
+        world = view_world  # the same world for every view
+        cases.append(
+            {
+                "stroke": sname,
+                "drop": drop,
+                "k": pl.intrinsics,
+                "start": pl.start_px,
+                "end": pl.end_px,
+                "T": T,
+                "exact": renderer.render_true_m(T),
+                "noisy": [renderer.frame(T, s, D435_NOISE).depth for s in range(seeds)],
+            }
+        )
     return world, cases
 
 

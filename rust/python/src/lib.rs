@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 
 mod camera;
 mod errors;
+mod joints;
 mod kinematics;
 mod link_chain;
 mod resample;

@@ -7,6 +7,7 @@ use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 use crate::errors::BindResult;
+use crate::joints::{joint_rows, six};
 
 type Triple<'py> = (
     Bound<'py, PyArray2<f64>>,
@@ -25,20 +26,7 @@ fn resample_path<'py>(
     a_dot: PyReadonlyArray1<'py, f64>,
     a_ddot: PyReadonlyArray1<'py, f64>,
 ) -> BindResult<Triple<'py>> {
-    let qv = q.as_array();
-    if qv.ncols() != 6 {
-        return Err(Error::Shape {
-            what: "q",
-            expected: "(M, 6)".into(),
-            got: format!("{:?}", qv.shape()),
-        }
-        .into());
-    }
-    let rows: Vec<[f64; 6]> = qv
-        .rows()
-        .into_iter()
-        .map(|r| [r[0], r[1], r[2], r[3], r[4], r[5]])
-        .collect();
+    let rows = joint_rows("q", &q)?;
     let (knots, a, ad, add) = (
         knots.as_array().to_vec(),
         a.as_array().to_vec(),
@@ -53,18 +41,6 @@ fn resample_path<'py>(
         to(r.qd_rad_s).into_pyarray(py),
         to(r.qdd_rad_s2).into_pyarray(py),
     ))
-}
-
-fn six(what: &'static str, a: &PyReadonlyArray1<'_, f64>) -> Result<[f64; 6], Error> {
-    let v = a.as_array();
-    if v.len() != 6 {
-        return Err(Error::Shape {
-            what,
-            expected: "(6,)".into(),
-            got: format!("{:?}", v.shape()),
-        });
-    }
-    Ok(std::array::from_fn(|j| v[j]))
 }
 
 /// The joint path `q` (M, 6) at path parameters `knots` (M,) re-timed on the executing
@@ -86,24 +62,11 @@ fn resample_within_limits<'py>(
     velocity_rad_s: PyReadonlyArray1<'py, f64>,
     acceleration_rad_s2: PyReadonlyArray1<'py, f64>,
 ) -> BindResult<Option<Triple<'py>>> {
-    let qv = q.as_array();
-    if qv.ncols() != 6 {
-        return Err(Error::Shape {
-            what: "q",
-            expected: "(M, 6)".into(),
-            got: format!("{:?}", qv.shape()),
-        }
-        .into());
-    }
     let (vmax, amax) = (
         six("velocity_rad_s", &velocity_rad_s)?,
         six("acceleration_rad_s2", &acceleration_rad_s2)?,
     );
-    let rows: Vec<[f64; 6]> = qv
-        .rows()
-        .into_iter()
-        .map(|r| [r[0], r[1], r[2], r[3], r[4], r[5]])
-        .collect();
+    let rows = joint_rows("q", &q)?;
     let (knots, p, pd, pdd) = (
         knots.as_array(),
         p.as_array(),

@@ -11,6 +11,7 @@ use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 use crate::errors::BindResult;
+use crate::joints::six;
 use crate::kinematics::PyUrKinematics;
 
 /// `(q, q̇, q̈)`, each (M, 6), from the splice sample on.
@@ -48,18 +49,6 @@ fn motion<'a>(what: &'static str, m: &'a In<'_>) -> Result<Motion<'a>, Error> {
         flat(what, &m.1)?,
         flat(what, &m.2)?,
     )
-}
-
-fn six(what: &'static str, a: &PyReadonlyArray1<'_, f64>) -> Result<[f64; 6], Error> {
-    let v = a.as_array();
-    if v.len() != 6 {
-        return Err(Error::Shape {
-            what,
-            expected: "(6,)".into(),
-            got: format!("{:?}", v.shape()),
-        });
-    }
-    Ok(std::array::from_fn(|j| v[j]))
 }
 
 fn limits(
