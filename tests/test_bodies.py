@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from backstroke.bodies import (
+    SUBDIVISIONS,
     BodyMesh,
     back_landmarks,
     check_body,
@@ -268,4 +269,5 @@ def test_anny_body_is_generated_and_checked() -> None:
         )
     b = load_body("anny:gender=0,age=0.9,weight=0.8,posture=slouched")
     assert b.is_closed and b.phenotype and b.phenotype["posture"] == "slouched"
-    assert len(b.faces) == 27420
+    # ANNY's 13,710 quads as 27,420 triangles, each split into four by every Loop level
+    assert b.subdivisions == SUBDIVISIONS and len(b.faces) == 27420 * 4**SUBDIVISIONS
