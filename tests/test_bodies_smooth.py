@@ -94,3 +94,13 @@ def test_the_command_lines_default_to_the_smooth_body() -> None:
     population.add_parser(sub)
     args = sub.choices["population"].parse_args(["--bodies", "1", "--out", "x"])
     assert args.subdivisions == SUBDIVISIONS
+
+
+def test_the_command_line_levels_are_the_body_codes() -> None:
+    from backstroke.bodies.smooth import MAX_SUBDIVISIONS, SUBDIVISIONS
+    from backstroke.commands import _args
+
+    assert (_args.BODY_SUBDIVISIONS, _args.MAX_BODY_SUBDIVISIONS) == (
+        SUBDIVISIONS,
+        MAX_SUBDIVISIONS,
+    )

@@ -124,3 +124,23 @@ def int_in(lo: int, hi: int) -> Callable[[str], int]:
         )
 
     return parse
+
+
+#: Loop levels of a body mesh on the command line, and their most: the values of
+#: ``backstroke.bodies.smooth`` (``SUBDIVISIONS``, ``MAX_SUBDIVISIONS``), kept here so the
+#: CLI starts without importing the body code (tests/test_bodies_smooth.py checks they agree).
+BODY_SUBDIVISIONS = 2
+MAX_BODY_SUBDIVISIONS = 3
+
+
+def add_subdivisions(g: Any, flag: str, help_text: str) -> None:
+    """The option ``flag`` taking a body mesh's Loop subdivisions, 0 to the most (default
+    :data:`BODY_SUBDIVISIONS`); ``g`` a parser or argument group."""
+    g.add_argument(
+        flag,
+        type=int,
+        choices=range(0, MAX_BODY_SUBDIVISIONS + 1),
+        default=BODY_SUBDIVISIONS,
+        metavar="N",
+        help=help_text,
+    )

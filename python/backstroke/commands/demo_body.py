@@ -16,7 +16,7 @@ _BODY_FLAGS = (
     ("--stroke-offset-mm", "stroke_offset_mm", 0.0),
     ("--stroke-length-mm", "stroke_length_mm", 200.0),
     ("--body-shift-mm", "body_shift_mm", None),
-    ("--body-subdivisions", "body_subdivisions", 2),
+    ("--body-subdivisions", "body_subdivisions", _args.BODY_SUBDIVISIONS),
 )
 
 
@@ -40,13 +40,10 @@ def add_body_args(p: argparse.ArgumentParser) -> None:
         metavar="DEG",
         help="turn the body about z first (for a mesh facing another heading; default 0)",
     )
-    g.add_argument(
+    _args.add_subdivisions(
+        g,
         "--body-subdivisions",
-        type=int,
-        choices=range(0, 4),
-        default=2,
-        metavar="N",
-        help="Loop subdivisions of the body mesh, 0-3 (default 2: the smooth surface the mesh "
+        "Loop subdivisions of the body mesh, 0-3 (default 2: the smooth surface the mesh "
         "stands for, which the camera, the height field and the truth normals all use; "
         "0: the mesh as given)",
     )

@@ -75,13 +75,10 @@ def add_parser(sub: Any) -> None:
         "bodies in name order, or vary the demo's mannequin (kyphosis, lordosis, lean, "
         "cross-section)",
     )
-    p.add_argument(
+    _args.add_subdivisions(
+        p,
         "--subdivisions",
-        type=int,
-        choices=range(0, 4),
-        default=2,
-        metavar="N",
-        help="Loop subdivisions of each body mesh, 0-3 (default 2: the smooth surface the body "
+        "Loop subdivisions of each body mesh, 0-3 (default 2: the smooth surface the body "
         "model stands for, as the demo's --body; 0: the raw mesh)",
     )
     p.add_argument(
