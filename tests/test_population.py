@@ -25,7 +25,7 @@ from backstroke.population import (
     run_task,
 )
 from backstroke.population.draw import ADULT_AGE, PHENOTYPE_KEYS, POSTURES, BodyDraw
-from backstroke.population.run import TIMING_FIELDS
+from backstroke.population.run import ROW_FIELDS, TIMING_FIELDS
 from backstroke.population.store import SweepStore
 
 #: A small geometric sweep of mannequin variations (no body model needed; ~1 s per body).
@@ -158,17 +158,62 @@ def test_default_methods_are_the_builds() -> None:
     assert SweepConfig(bodies=1).methods == METHODS
 
 
+def test_force_is_recorded_and_checked(tmp_path: Path) -> None:
+    # a set point the force loop refuses is refused before any body is drawn
+    with pytest.raises(InputError, match="set-point ceiling"):
+        SweepConfig(bodies=1, force_n=9.0)
+    assert SweepConfig(bodies=1).force_n == 2.0  # the demo's set point
+    # geometric rows hold no force, whatever force_n says; physics records it
+    assert replace(SMALL, force_n=3.0).session_force_n is None
+    assert SweepConfig(bodies=1, force_n=3.0).session_force_n == 3.0
+    SweepStore(tmp_path, 0, 1, "anny", 2)  # geometric: no force recorded
+    assert "force_n" not in json.loads((tmp_path / "sweep.json").read_text())
+    SweepStore(tmp_path, 0, 1, "anny", 2, 2.0, physics=True)  # the first physics rows' force
+    assert json.loads((tmp_path / "sweep.json").read_text())["force_n"] == 2.0
+    with pytest.raises(InputError, match="force_n = 2.0, not None"):
+        SweepStore(tmp_path, 0, 1, "anny", 2, None, physics=True)
+    SweepStore(tmp_path, 0, 1, "anny", 2)  # geometric rows beside them are fine
+    # physics rows from before the force was recorded held position-only sessions
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "sweep.json").write_text(json.dumps({"seed": 0, "strokes": 1, "family": "anny"}))
+    row = {k: "" for k in ROW_FIELDS} | {"body_id": "mannequin", "index": "-1", "mode": "physics"}
+    row |= {"method": "cubic", "speed": "slow", "status": "ok", "seed": "0", "strokes_done": "1"}
+    (old / "population.csv").write_text(
+        ",".join(ROW_FIELDS) + "\n" + ",".join(row[k] for k in ROW_FIELDS) + "\n"
+    )
+    SweepStore(old, 0, 1, "anny", 0, None, physics=True)
+    with pytest.raises(InputError, match="force_n = None, not 2.0"):
+        SweepStore(old, 0, 1, "anny", 0, 2.0, physics=True)
+
+
+def test_cli_force_flags(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["population", "--bodies", "0", "--methods", "linear", "--out", str(tmp_path)]
+    assert main([*argv, "--force-n", "7"]) == 2
+    assert "set-point ceiling" in capsys.readouterr().err
+    assert main([*argv, "--force-n", "-1"]) == 2
+    capsys.readouterr()
+
+
 @pytest.mark.slow
-def test_physics_row_is_the_demo_session(tmp_path: Path) -> None:
+@pytest.mark.parametrize("force_n", [2.0, None])
+def test_physics_row_is_the_demo_session(tmp_path: Path, force_n: float | None) -> None:
+    from backstroke.population.subjects import force_session
     from backstroke.sim.evaluate import evaluate_session
+    from backstroke.sim.scene import SceneConfig
     from backstroke.sim.session import SessionConfig, run_session
 
-    cfg = SweepConfig(bodies=0, seed=0, methods=("cubic",), strokes=1)
+    cfg = SweepConfig(bodies=0, seed=0, methods=("cubic",), strokes=1, force_n=force_n)
     rows = run_sweep(cfg, tmp_path, LocalExecutor(1)).rows
-    m = evaluate_session(run_session(SessionConfig(method="cubic", strokes=1, seed=0)))
+    session = SessionConfig(
+        method="cubic", strokes=1, seed=0, **force_session(SceneConfig(), force_n)
+    )
+    m = evaluate_session(run_session(session))
     assert rows[0]["theta_mean_deg"] == m.theta_error_mean_deg
     assert rows[0]["force_max_n"] == m.contact_force_max_n
     assert rows[0]["strokes_done"] == 1 and not rows[0]["stopped"]
+    if force_n is not None:  # the demo's loop holds the set point on the mannequin
+        assert abs(rows[0]["force_mean_n"] - force_n) < 0.2
 
 
 def test_shipped_samples_sweep(tmp_path: Path) -> None:

@@ -12,10 +12,11 @@ from . import _args
 
 
 def add_force_args(
-    p: argparse.ArgumentParser, *, tissue: bool = False, default: str = "on"
+    p: argparse.ArgumentParser, *, tissue: bool = False, default: str = "on", ceiling: bool = True
 ) -> None:
     """Adds ``--force-control`` (default ``default``), ``--force-n``,
-    ``--force-setpoint-ceiling-n`` (and, for the simulation, ``--tissue-n-per-mm``)."""
+    ``--force-setpoint-ceiling-n`` (unless not ``ceiling``: the loop's default then) and, for
+    the simulation, ``--tissue-n-per-mm``."""
     g = p.add_argument_group("contact-force control along the back's normal")
     g.add_argument(
         "--force-control",
@@ -31,13 +32,16 @@ def add_force_args(
         metavar="F",
         help="pressing force to hold along the normal (N, default 2.0)",
     )
-    g.add_argument(
-        "--force-setpoint-ceiling-n",
-        type=_args.positive_float,
-        default=5.0,
-        metavar="F",
-        help="refuse a set point above this (N, default 5)",
-    )
+    if not ceiling:
+        p.set_defaults(force_setpoint_ceiling_n=ForceLoopConfig.setpoint_ceiling_n)
+    else:
+        g.add_argument(
+            "--force-setpoint-ceiling-n",
+            type=_args.positive_float,
+            default=5.0,
+            metavar="F",
+            help="refuse a set point above this (N, default 5)",
+        )
     if tissue:
         g.add_argument(
             "--tissue-n-per-mm",

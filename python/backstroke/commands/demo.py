@@ -167,12 +167,12 @@ def _force_session(args: argparse.Namespace, scene_cfg: Any = None) -> dict[str,
     from dataclasses import replace
 
     from ..sim.force_control import ForceControlConfig
-    from ..sim.scene import SceneConfig
+    from ..sim.scene import TISSUE_N_PER_M, SceneConfig
 
     loop = force_loop_config(args, force_ceiling_n=args.force_limit_n)
     tissue = args.tissue_n_per_mm
     if tissue is None:
-        tissue = 0.0 if args.breathing else 3.0
+        tissue = 0.0 if args.breathing else TISSUE_N_PER_M / 1000.0
     scene = replace(scene_cfg or SceneConfig(), tissue_stiffness_n_per_m=tissue * 1000.0)
     fc = ForceControlConfig(loop=loop) if args.force_control == "on" else None
     return {"force_control": fc, "scene": scene}

@@ -8,18 +8,21 @@ import sys
 from typing import Any
 
 from . import _args
+from ._force_args import add_force_args, force_loop_config
 
 HELP = """\
 Draw N adult bodies (ANNY phenotypes: gender female/male ½ each, age uniform over the adult
 range, muscle/weight/height/proportions Beta(2, 2), posture seated ½ / slouched ¼ / upright ¼)
-from the seed, and measure each for every method (and speed): the full MuJoCo demo session, or
-with --geometric the plan on a rendered D435 frame against the mesh's smooth normals (no
-physics: seconds per body). The demo's mannequin is measured too (row "mannequin"). Writes
-population.csv and population.json (one row per body × method × speed; a refused body is a row
-with its reason), summary.md, summary.json, distribution plots (PNG) and runs.jsonl (bodies per
-minute) to --out. Rows already in --out are skipped: rerun the same command to resume, or with
-a larger --bodies to grow the sweep (body i is the same body whatever N is). Same seed, same
-numbers, whichever executor and however many workers.
+from the seed, and measure each for every method (and speed): the full MuJoCo demo session
+(holding --force-n along the normal with the demo's force loop on its 3 N/mm soft tissue;
+--force-control off: the position-only stroke on the rigid skin), or with --geometric the plan
+on a rendered D435 frame against the mesh's smooth normals (no physics: seconds per body). The
+demo's mannequin is measured too (row "mannequin"). Writes population.csv and population.json
+(one row per body × method × speed; a refused body is a row with its reason), summary.md,
+summary.json, distribution plots (PNG) and runs.jsonl (bodies per minute) to --out. Rows already
+in --out are skipped: rerun the same command to resume, or with a larger --bodies to grow the
+sweep (body i is the same body whatever N is). Same seed, same numbers, whichever executor and
+however many workers.
 """
 
 
@@ -108,6 +111,7 @@ def add_parser(sub: Any) -> None:
         help="run on Ray: auto (this node's cluster), local (start one here), or a "
         "cluster address; needs the [cluster] extra",
     )
+    add_force_args(p, ceiling=False)
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
@@ -128,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         mannequin=args.mannequin,
         cache_meshes=args.cache_meshes,
         subdivisions=args.subdivisions,
+        force_n=force_loop_config(args).setpoint_n if args.force_control == "on" else None,
     )
     executor: Executor = (
         RayExecutor(args.ray, workers=args.workers) if args.ray else LocalExecutor(args.workers)

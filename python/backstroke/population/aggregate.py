@@ -32,6 +32,8 @@ class GroupStats:
     theta_max_median: float
     theta_max_p95: float
     theta_max_worst: float
+    force_mean_median_n: float
+    """Median over the bodies of the session's mean contact force (N; NaN in geometric mode)."""
     force_max_median_n: float
     stopped: int
     mannequin_theta_mean: float
@@ -77,6 +79,7 @@ def group_stats(rows: list[dict[str, Any]]) -> list[GroupStats]:
         means = [float(r["theta_mean_deg"]) for r in ok]
         maxes = [float(r["theta_max_deg"]) for r in ok]
         forces = [float(r["force_max_n"]) for r in ok if not math.isnan(float(r["force_max_n"]))]
+        f_means = [float(r["force_mean_n"]) for r in ok if not math.isnan(float(r["force_mean_n"]))]
         man = [r for r in sel if r["body_id"] == MANNEQUIN_ID and r["status"] == "ok"]
         out.append(
             GroupStats(
@@ -92,6 +95,7 @@ def group_stats(rows: list[dict[str, Any]]) -> list[GroupStats]:
                 theta_max_median=_stat(maxes, 50),
                 theta_max_p95=_stat(maxes, 95),
                 theta_max_worst=max(maxes, default=math.nan),
+                force_mean_median_n=_stat(f_means, 50),
                 force_max_median_n=_stat(forces, 50),
                 stopped=sum(bool(r["stopped"]) for r in ok),
                 mannequin_theta_mean=float(man[0]["theta_mean_deg"]) if man else math.nan,
@@ -155,8 +159,9 @@ def summary_markdown(rows: list[dict[str, Any]]) -> str:
     """The population table and the agreement table, as Markdown."""
     lines = [
         "| mode | method | speed | bodies (refused) | θ mean: median / p95 / worst (°) "
-        "| θ max: median / p95 / worst (°) | mannequin θ mean / max (°) |",
-        "|---|---|---|---|---|---|---|",
+        "| θ max: median / p95 / worst (°) | mannequin θ mean / max (°) "
+        "| force mean / max: medians (N) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for g in group_stats(rows):
         refused = f" ({g.refused})" if g.refused else ""
@@ -165,7 +170,8 @@ def summary_markdown(rows: list[dict[str, Any]]) -> str:
             f"| {g.mode} | {g.method} | {g.speed or '—'} | {g.bodies}{refused}{err} "
             f"| {_f(g.theta_mean_median)} / {_f(g.theta_mean_p95)} / {_f(g.theta_mean_worst)} "
             f"| {_f(g.theta_max_median)} / {_f(g.theta_max_p95)} / {_f(g.theta_max_worst)} "
-            f"| {_f(g.mannequin_theta_mean)} / {_f(g.mannequin_theta_max)} |"
+            f"| {_f(g.mannequin_theta_mean)} / {_f(g.mannequin_theta_max)} "
+            f"| {_f(g.force_mean_median_n)} / {_f(g.force_max_median_n)} |"
         )
     agree = agreement(rows)
     if agree:

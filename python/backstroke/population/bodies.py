@@ -154,11 +154,13 @@ class BodySubject:
         theta = plan_theta_error_rad(plan, pl.T_world_camera, closest_normal)
         return Measurement.of_plan(theta, plan.fit_rms_m)
 
-    def physics(self, method: str, speed_mps: float, seed: int, strokes: int) -> Measurement:
+    def physics(
+        self, method: str, speed_mps: float, seed: int, strokes: int, force_n: float | None = None
+    ) -> Measurement:
         from ..sim.body_home import body_home_q_rad
         from ..sim.body_scene import body_scene_config, check_reach
         from ..sim.session import HOME_Q_RAD, SessionConfig, run_session
-        from .subjects import session_measurement
+        from .subjects import force_session, session_measurement
 
         if self._scene is None:
             scene_cfg, placement = body_scene_config(self.body)
@@ -171,8 +173,8 @@ class BodySubject:
             speed_mps=speed_mps,
             strokes=strokes,
             seed=seed,
-            scene=self._scene,
             home_q_rad=self._home,
             plan_frames=self.plan_frames,
+            **force_session(self._scene, force_n),
         )
         return session_measurement(run_session(cfg))

@@ -73,6 +73,8 @@ class Task:
     """Where built body meshes are cached (None: no cache)."""
     subdivisions: int = SUBDIVISIONS
     """Loop subdivisions of a drawn ANNY body's mesh (:func:`backstroke.bodies.smooth_body`)."""
+    force_n: float | None = None
+    """Contact force the physics sessions hold (N, the demo's force loop); None: position only."""
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -144,7 +146,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
                     measured = subject.geometric(method, task.noise_seed)
                 else:
                     measured = subject.physics(
-                        method, SPEEDS_MPS[speed], task.noise_seed, task.strokes
+                        method, SPEEDS_MPS[speed], task.noise_seed, task.strokes, task.force_n
                     )
             except BackstrokeError as e:
                 status, error = "refused", _one_line(e)

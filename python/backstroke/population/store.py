@@ -3,9 +3,10 @@
 ``population.csv`` gets one line per row the moment its task finishes (flushed and fsynced), so
 a killed sweep loses at most the tasks that were running; ``population.json`` is rewritten
 (atomically) after every task; ``sweep.json`` records the seed, the stroke count, the body
-family and the bodies' Loop subdivisions the rows were measured with (a directory from before
-the subdivisions were recorded measured raw meshes: 0), and a resume with other values is
-refused. At the end of a
+family, the bodies' Loop subdivisions and the physics sessions' contact force (``force_n``,
+null: position only, and always null in geometric mode) the rows were measured with (a
+directory from before these were recorded measured raw meshes, 0, position-only, null), and a
+resume with other values is refused. At the end of a
 run both files are rewritten sorted (bodies in index order, the mannequin first), so the same
 sweep gives the same files whichever executor ran it and in which order tasks finished. Floats
 are written with full precision (``repr``): a resumed sweep's numbers equal a fresh one's exactly.
@@ -82,7 +83,12 @@ class SweepStore:
         strokes: int,
         family: str = "anny",
         subdivisions: int = SUBDIVISIONS,
+        force_n: float | None = None,
+        physics: bool = False,
     ) -> None:
+        """The sweep directory ``out_dir`` of these settings; ``force_n`` is the physics
+        sessions' contact force (None: position only), checked and recorded on a ``physics``
+        run only (geometric rows hold no force)."""
         self.dir = Path(out_dir)
         self.csv_path = self.dir / "population.csv"
         self.json_path = self.dir / "population.json"
@@ -97,6 +103,7 @@ class SweepStore:
             "family": family,
             "subdivisions": subdivisions,
         }
+        old: dict[str, Any] = {}
         if self.meta_path.exists():
             try:
                 old = json.loads(self.meta_path.read_text())
@@ -117,6 +124,28 @@ class SweepStore:
         self.rows: dict[tuple[str, str, str, str], dict[str, Any]] = {}
         if self.csv_path.exists():
             self._read()
+        if physics:
+            self._check_force(old, meta, force_n)
+
+    def _check_force(
+        self, old: dict[str, Any], meta: dict[str, Any], force_n: float | None
+    ) -> None:
+        """Refuses physics rows at another force than the directory's, and records the force
+        with the first physics rows (physics rows from before it was recorded held none)."""
+        if "force_n" in old:
+            recorded = old["force_n"]
+        elif any(r["mode"] == "physics" for r in self.rows.values()):
+            recorded = None
+        else:
+            self.meta_path.write_text(
+                json.dumps(old | meta | {"force_n": force_n}, indent=2) + "\n"
+            )
+            return
+        if recorded != force_n:
+            raise InputError(
+                f"{self.dir} holds physics rows with force_n = {recorded!r}, not {force_n!r}; "
+                "use the same --force-n/--force-control to resume it or another --out"
+            )
 
     def _read(self) -> None:
         data = self.csv_path.read_bytes()

@@ -8,7 +8,8 @@ MuJoCo session.
 
 from __future__ import annotations
 
-from typing import Protocol
+from dataclasses import replace
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
@@ -18,12 +19,12 @@ from ..sim.depth_camera import D435_NOISE, DepthCamera
 from ..sim.evaluate import evaluate_session
 from ..sim.gap import gap_metrics
 from ..sim.plan_frames import capture_plan_frames
-from ..sim.scene import Scene, SceneConfig, build_scene
+from ..sim.scene import TISSUE_N_PER_M, Scene, SceneConfig, build_scene
 from ..sim.session import HOME_Q_RAD, SessionConfig, _stroke_start_end, run_session
 from ..still import DEFAULT_PLAN_FRAMES, PlanDepth
 from .measure import Measurement, plan_theta_error_rad
 
-__all__ = ["MannequinSubject", "Subject", "session_measurement"]
+__all__ = ["MannequinSubject", "Subject", "force_session", "session_measurement"]
 
 #: Plan settings shared by both modes (those of the demo's session).
 STEP_M = 0.001
@@ -34,7 +35,24 @@ class Subject(Protocol):
 
     def geometric(self, method: str, seed: int) -> Measurement: ...
 
-    def physics(self, method: str, speed_mps: float, seed: int, strokes: int) -> Measurement: ...
+    def physics(
+        self, method: str, speed_mps: float, seed: int, strokes: int, force_n: float | None = None
+    ) -> Measurement: ...
+
+
+def force_session(scene: SceneConfig, force_n: float | None) -> dict[str, Any]:
+    """``SessionConfig`` fields of a physics session holding ``force_n`` newtons along the
+    tool's z with the demo's contact-force loop, on the demo's soft tissue (3 N/mm); None: the
+    position-only stroke on the rigid skin (the paper's)."""
+    if force_n is None:
+        return {"force_control": None, "scene": scene}
+    from ..force_loop import ForceLoopConfig
+    from ..sim.force_control import ForceControlConfig
+
+    return {
+        "force_control": ForceControlConfig(loop=ForceLoopConfig(setpoint_n=force_n)),
+        "scene": replace(scene, tissue_stiffness_n_per_m=TISSUE_N_PER_M),
+    }
 
 
 def session_measurement(result: object) -> Measurement:
@@ -105,13 +123,15 @@ class MannequinSubject:
         theta = plan_theta_error_rad(plan, scene.T_world_base, closest_normal)
         return Measurement.of_plan(theta, plan.fit_rms_m)
 
-    def physics(self, method: str, speed_mps: float, seed: int, strokes: int) -> Measurement:
+    def physics(
+        self, method: str, speed_mps: float, seed: int, strokes: int, force_n: float | None = None
+    ) -> Measurement:
         cfg = SessionConfig(
             method=method,
             speed_mps=speed_mps,
             strokes=strokes,
             seed=seed,
-            scene=self.scene_config,
             plan_frames=self.plan_frames,
+            **force_session(self.scene_config, force_n),
         )
         return session_measurement(run_session(cfg))

@@ -12,6 +12,7 @@ from typing import Any
 
 from ..bodies.smooth import SUBDIVISIONS, check_subdivisions
 from ..errors import InputError
+from ..force_loop import ForceLoopConfig
 from ..plan import METHODS
 from ..sim.timing import SPEEDS_MPS
 from .aggregate import summary_json, summary_markdown
@@ -45,6 +46,10 @@ class SweepConfig:
     subdivisions: int = SUBDIVISIONS
     """Loop subdivisions of each ANNY body (:func:`backstroke.bodies.smooth_body`; 0: the
     raw mesh)."""
+    force_n: float | None = ForceLoopConfig.setpoint_n
+    """Contact force every physics session holds along the tool's z (N), with the demo's
+    force loop on its 3 N/mm soft tissue; None: the position-only stroke on the rigid skin.
+    Unused in geometric mode."""
 
     def __post_init__(self) -> None:
         if self.bodies < 0:
@@ -66,6 +71,13 @@ class SweepConfig:
         if self.strokes < 1:
             raise InputError(f"strokes must be >= 1, got {self.strokes}")
         check_subdivisions(self.subdivisions)
+        if self.force_n is not None:
+            ForceLoopConfig(setpoint_n=self.force_n)  # InputError: a set point it refuses
+
+    @property
+    def session_force_n(self) -> float | None:
+        """The force the sessions hold: ``force_n`` in physics mode, None in geometric."""
+        return None if self.geometric else self.force_n
 
     @property
     def mode(self) -> str:
@@ -119,6 +131,7 @@ def plan_tasks(cfg: SweepConfig, store: SweepStore) -> list[Task]:
                     strokes=cfg.strokes,
                     cache_dir=cache,
                     subdivisions=cfg.subdivisions,
+                    force_n=cfg.session_force_n,
                 )
             )
     return tasks
@@ -132,7 +145,15 @@ def run_sweep(
 ) -> SweepRun:
     """Runs (or resumes) the sweep ``cfg`` in ``out_dir`` and writes its summary and plots."""
     executor = executor or LocalExecutor()
-    store = SweepStore(out_dir, cfg.seed, cfg.strokes, cfg.family, cfg.subdivisions)
+    store = SweepStore(
+        out_dir,
+        cfg.seed,
+        cfg.strokes,
+        cfg.family,
+        cfg.subdivisions,
+        cfg.session_force_n,
+        physics=not cfg.geometric,
+    )
     tasks = plan_tasks(cfg, store)
     if cfg.family == "anny" and any(t.draw is not None for t in tasks):
         _require_anny()
