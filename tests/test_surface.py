@@ -139,6 +139,46 @@ def test_gaps_paths_off_the_back_and_too_little_data_are_refused(noisy):
         plan_stroke(np.zeros_like(noisy), K, start, end)
 
 
+def _groove(depth_m: float, half_width_m: float) -> np.ndarray:
+    """A flat back at 0.6 m with a groove across the rows at the image centre (a skin fold
+    seen from behind), float metres."""
+    y = (np.arange(K.height, dtype=np.float64) - K.ppy) / K.fy
+    z = np.full_like(y, 0.6)
+    for _ in range(100):  # the ray's depth on z = 0.6 + depth·exp(−(y z)²/2w²)
+        z = 0.6 + depth_m * np.exp(-((y * z) ** 2) / (2 * half_width_m**2))
+    return np.repeat(z[:, None], K.width, axis=1).astype(np.float32)
+
+
+def test_a_fold_the_pad_cannot_follow_is_refused_and_where(tmp_path, capsys):
+    from backstroke.cli import main
+
+    start, end = (424.0, 60.0), (424.0, 420.0)
+    fold = _groove(0.008, 0.004)  # 8 mm deep, 4 mm half-width: sides up to 50°
+    with pytest.raises(FitError, match=r"bends too tightly for the pad 0\.2\d\d m along"):
+        plan_stroke(fold, K, start, end)
+    # off, or a looser limit: planned, and the normals do turn there
+    plan = plan_stroke(fold, K, start, end, min_bend_radius_m=0.0)
+    turn = np.degrees(np.arccos(np.clip(np.sum(plan.normals[10:] * plan.normals[:-10], 1), -1, 1)))
+    assert turn.max() > 19.1
+    plan_stroke(fold, K, start, end, min_bend_radius_m=0.9 / np.radians(turn.max()) * 0.01)
+    # the same depth spread over 3 cm is an ordinary hollow of a back
+    plan_stroke(_groove(0.008, 0.03), K, start, end)
+    for bad in (-0.01, math.nan, 2.0):
+        with pytest.raises(InputError, match="min_bend_radius_m"):
+            plan_stroke(fold, K, start, end, min_bend_radius_m=bad)
+    # the CLI: one line, exit 2; --min-bend-mm 0 plans it
+    npy = tmp_path / "fold.npy"
+    np.save(npy, fold)
+    cam = tmp_path / "cam.json"
+    K.save(cam)
+    argv = ["plan", str(npy), "--intrinsics", str(cam)]
+    argv += ["--start", "424,60", "--end", "424,420", "--out", str(tmp_path / "p.json")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bends too tightly" in err and len(err.splitlines()) == 1
+    assert main([*argv, "--min-bend-mm", "0"]) == 0
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

@@ -40,6 +40,12 @@ DEFAULT_KNOT_M = 0.01
 #: (one D435 frame at 0.55 m); refits scale it with the squared residual scale unless
 #: ``adaptive_penalty=False``.
 DEFAULT_PENALTY = 0.05
+#: The tightest bend of the back along the path the pad follows (m): a surface plan whose
+#: tool normal turns faster than a bend of this radius (19° within 10 mm of path) is refused
+#: with a FitError naming where — a fold or crease of the skin. The sharpest bend on the
+#: shipped and drawn ANNY backs turns about 9° per cm, a heavy body's skin fold 27° and more
+#: (README, "Folds"). 0 accepts any bend.
+DEFAULT_MIN_BEND_RADIUS_M = 0.03
 #: Across-stroke placement: ``constant`` holds it (the paper's x = const), ``in_plane`` keeps
 #: the waypoints on the stroke plane through the optical centre (the pixels' own line).
 LATERAL: tuple[str, ...] = ("constant", "in_plane")
@@ -225,6 +231,7 @@ def plan_stroke(
     knot_m: float = DEFAULT_KNOT_M,
     penalty: float = DEFAULT_PENALTY,
     adaptive_penalty: bool = True,
+    min_bend_radius_m: float = DEFAULT_MIN_BEND_RADIUS_M,
 ) -> StrokePlan:
     """Plans a stroke from pixel ``start`` to pixel ``end`` (each (u, v)) on a depth frame.
 
@@ -236,11 +243,12 @@ def plan_stroke(
     the wall, a hand or the arm) and places waypoints
     every ``step_m`` of arc length along the path on it, the tool's z along the inward normal
     averaged over the pad (``pad_radius_m``), y along the path; ``via`` pixels make the path a
-    smooth curve through them. ``"cubic"`` follows the robust cubic fit of the profile (the
-    paper); ``"linear"`` is the straight chord between the same end points at one orientation
-    (``lateral`` and ``band_px`` apply to these two only; no ``via``). ``lateral``:
-    ``"constant"`` holds the across-stroke coordinate (the paper's x) constant;
-    ``"in_plane"`` keeps the waypoints on the stroke plane through the camera centre.
+    smooth curve through them; a path along which the back bends more tightly than a radius
+    of ``min_bend_radius_m`` (a fold of the skin) is refused. ``"cubic"`` follows the robust
+    cubic fit of the profile (the paper); ``"linear"`` is the straight chord between the same
+    end points at one orientation (``lateral`` and ``band_px`` apply to these two only; no
+    ``via``). ``lateral``: ``"constant"`` holds the across-stroke coordinate (the paper's x)
+    constant; ``"in_plane"`` keeps the waypoints on the stroke plane through the camera centre.
     ``max_gap_m`` bounds a stretch without data along the path, ``max_extrapolation_m``
     how far an end pixel may lie beyond the data;
     ``min_points`` (default 20 samples for a profile, 50 for a surface) the data needed.
@@ -273,6 +281,7 @@ def plan_stroke(
                 margin_m,
                 knot_m,
                 penalty,
+                min_bend_radius_m,
             ),
             self_filter,
             adaptive_penalty,
@@ -374,6 +383,7 @@ _SURFACE_NUMBERS = (
     "margin_m",
     "knot_m",
     "penalty",
+    "min_bend_radius_m",
 )
 _U16, _F32 = np.dtype(np.uint16), np.dtype(np.float32)
 
@@ -423,7 +433,7 @@ def _plan_surface(
         for name, v in zip(_SURFACE_NUMBERS, numbers, strict=True)
         if name != "min_points"
     ]
-    min_d, max_d, max_gap, max_extra, pad, band, margin, knot, penalty = checked
+    min_d, max_d, max_gap, max_extra, pad, band, margin, knot, penalty, min_bend = checked
     min_points = numbers[2]
     points = 50 if min_points is None else _count("min_points", min_points, 0, 1_000_000)
     adaptive = (
@@ -474,6 +484,7 @@ def _plan_surface(
         max_extrapolation_m=max_extra,
         penalty=penalty,
         adaptive_penalty=adaptive,
+        min_bend_radius_m=min_bend,
         robot_capsules=capsules,
         transform=transform,
     )

@@ -12,7 +12,14 @@ from ..camera import Intrinsics, load_intrinsics
 from ..depth_io import load_depth
 from ..errors import InputError
 from ..frames import load_transform
-from ..plan import DEFAULT_PAD_RADIUS_M, LATERAL, METHODS, StrokePlan, plan_stroke
+from ..plan import (
+    DEFAULT_MIN_BEND_RADIUS_M,
+    DEFAULT_PAD_RADIUS_M,
+    LATERAL,
+    METHODS,
+    StrokePlan,
+    plan_stroke,
+)
 from ..robot import STROKE_SEED_RAD, UR3e, UrArm
 from . import _args
 
@@ -87,6 +94,14 @@ def add_parser(sub: Any) -> None:
         default=DEFAULT_PAD_RADIUS_M * 1000.0,
         help="surface: radius over which the tool's normal is averaged (mm), default "
         f"{DEFAULT_PAD_RADIUS_M * 1000:.0f}",
+    )
+    p.add_argument(
+        "--min-bend-mm",
+        type=_args.non_negative_float,
+        default=DEFAULT_MIN_BEND_RADIUS_M * 1000.0,
+        help="surface: refuse a path along which the back bends more tightly than this radius "
+        f"(mm; a fold of the skin the pad cannot follow), default "
+        f"{DEFAULT_MIN_BEND_RADIUS_M * 1000:.0f}; 0 accepts any bend",
     )
     p.add_argument(
         "--lateral",
@@ -262,6 +277,7 @@ def make_plan(args: argparse.Namespace) -> StrokePlan:
         T_robot_camera=T,
         press_depth_m=args.press_mm / 1000.0,
         pad_radius_m=args.pad_mm / 1000.0,
+        min_bend_radius_m=args.min_bend_mm / 1000.0,
     )
 
 

@@ -98,6 +98,20 @@ pub enum Error {
         /// Row (pixels).
         v: f64,
     },
+    /// The back bends more tightly along the path than the pad can follow (a fold or crease).
+    #[error("the back bends too tightly for the pad {arc_m:.3} m along the path: its normal turns {turn_deg:.1}° within {window_mm:.0} mm (a {radius_cm:.1} cm bend; the pad follows {min_radius_cm:.1} cm and wider) — a fold or crease of the skin; refusing this path")]
+    TightBend {
+        /// Where along the path the tightest bend starts (metres on the back).
+        arc_m: f64,
+        /// How far the tool normal turns there (degrees).
+        turn_deg: f64,
+        /// Over what length of path (millimetres).
+        window_mm: f64,
+        /// The bend's radius, window / turn (centimetres).
+        radius_cm: f64,
+        /// The tightest bend accepted (centimetres).
+        min_radius_cm: f64,
+    },
     /// Start and end pixels are (nearly) the same.
     #[error(
         "start and end pixels are {length_px:.2} px apart; a stroke needs at least {min_px} px"
@@ -293,7 +307,8 @@ impl Error {
             | Error::DataGap { .. }
             | Error::Extrapolation { .. }
             | Error::DegenerateFit { .. }
-            | Error::OffSurface { .. } => ErrorKind::Fit,
+            | Error::OffSurface { .. }
+            | Error::TightBend { .. } => ErrorKind::Fit,
             Error::Unreachable { .. }
             | Error::JointLimit { .. }
             | Error::Jump { .. }

@@ -30,16 +30,26 @@ pub struct SurfacePlanConfig {
     pub pad_radius_m: f64,
     /// How far the tool is placed inside the surface along the inward normal (metres).
     pub press_depth_m: f64,
+    /// The tightest bend of the back along the path the pad is asked to follow (metres): a
+    /// path whose tool normal turns by more than `BEND_WINDOW_M / min_bend_radius_m` radians
+    /// within [`BEND_WINDOW_M`] of arc length is refused ([`Error::TightBend`]); 0 accepts
+    /// any bend.
+    pub min_bend_radius_m: f64,
 }
+
+/// The length of path over which the tool normal's turn is measured (metres).
+pub const BEND_WINDOW_M: f64 = 0.01;
 
 impl Default for SurfacePlanConfig {
     /// 1 mm steps, the normal averaged over a 5 mm radius (see the README: averaging over the
     /// whole 4 cm pad departs from the back's normal under it by 0.8° on real backs), no
-    /// press.
+    /// press, bends of 3 cm radius and wider (a turn of up to 19° per centimetre of path: the
+    /// sharpest on the shipped and drawn ANNY backs is about 9°, a skin fold's 27° and more;
+    /// README, "Folds").
     ///
     /// ```
     /// let c = backstroke_core::surface_stroke::SurfacePlanConfig::default();
-    /// assert_eq!((c.step_m, c.pad_radius_m), (0.001, 0.005));
+    /// assert_eq!((c.step_m, c.pad_radius_m, c.min_bend_radius_m), (0.001, 0.005, 0.03));
     /// ```
     fn default() -> Self {
         Self {
@@ -47,6 +57,7 @@ impl Default for SurfacePlanConfig {
             step_m: 0.001,
             pad_radius_m: 0.005,
             press_depth_m: 0.0,
+            min_bend_radius_m: 0.03,
         }
     }
 }
@@ -62,8 +73,52 @@ impl SurfacePlanConfig {
                 reason: "must lie in [0, 0.1] m",
             });
         }
+        if !(self.min_bend_radius_m.is_finite() && (0.0..=1.0).contains(&self.min_bend_radius_m)) {
+            return Err(Error::InvalidParameter {
+                name: "min_bend_radius_m",
+                value: self.min_bend_radius_m,
+                reason: "must lie in [0, 1] m (0 accepts any bend)",
+            });
+        }
         self.surface.validated()?;
         Ok(self)
+    }
+}
+
+/// Refuses a path whose unit `normals` (at arc lengths `arc_m`) turn faster than a bend of
+/// radius `min_radius_m` (0: never): the largest angle between the normals at the ends of
+/// any stretch of at least [`BEND_WINDOW_M`] (the shortest such stretch from each waypoint),
+/// per metre of that stretch.
+pub fn check_bend(arc_m: &[f64], normals: &[Vector3<f64>], min_radius_m: f64) -> Result<()> {
+    if min_radius_m <= 0.0 {
+        return Ok(());
+    }
+    let mut worst: Option<(f64, f64, f64)> = None; // (rate rad/m, arc_m, window_m)
+    let mut j = 0;
+    for i in 0..arc_m.len() {
+        j = j.max(i + 1);
+        while j < arc_m.len() && arc_m[j] - arc_m[i] < BEND_WINDOW_M - 1e-12 {
+            j += 1;
+        }
+        if j >= arc_m.len() {
+            break;
+        }
+        let window = arc_m[j] - arc_m[i];
+        let turn = normals[i].angle(&normals[j]);
+        let rate = turn / window;
+        if worst.is_none_or(|(r, _, _)| rate > r) {
+            worst = Some((rate, arc_m[i], window));
+        }
+    }
+    match worst {
+        Some((rate, at, window)) if rate * min_radius_m > 1.0 => Err(Error::TightBend {
+            arc_m: at,
+            turn_deg: (rate * window).to_degrees(),
+            window_mm: window * 1000.0,
+            radius_cm: 100.0 / rate,
+            min_radius_cm: min_radius_m * 100.0,
+        }),
+        _ => Ok(()),
     }
 }
 
@@ -224,6 +279,7 @@ fn plan_on_surface_impl(
         .iter()
         .map(|&(a, b)| surface.point_and_pad_normal(a, b, &rule))
         .unzip();
+    check_bend(&arc_m, &normals, config.min_bend_radius_m)?;
     let segment = Segment {
         start_px: pixels[0],
         end_px: pixels[pixels.len() - 1],
@@ -424,6 +480,90 @@ mod tests {
         let err = plan_surface_stroke(&view, &k, &pixels, &SurfacePlanConfig::default(), None)
             .unwrap_err();
         assert!(matches!(err, Error::DataGap { .. }), "{err:?}");
+    }
+
+    /// A flat back at 0.6 m with a groove across the image rows at `v = v0` (a skin fold seen
+    /// from behind): `z = 0.6 + depth·exp(−y²/2w²)`, `w` its half-width.
+    fn groove(k: &Intrinsics, v0: f64, depth_m: f64, w_m: f64) -> Array2<f32> {
+        let y0 = (v0 - k.ppy) / k.fy;
+        Array2::from_shape_fn((k.height, k.width), |(v, _)| {
+            let y = (v as f64 - k.ppy) / k.fy;
+            let mut z = 0.6;
+            for _ in 0..100 {
+                let dy = (y - y0) * z;
+                z = 0.6 + depth_m * (-dy * dy / (2.0 * w_m * w_m)).exp();
+            }
+            z as f32
+        })
+    }
+
+    #[test]
+    fn bends_are_measured_over_a_centimetre() {
+        // Normals along a circle of radius r: they turn 1 / r radians per metre.
+        let arc_of = |r: f64| -> (Vec<f64>, Vec<Vector3<f64>>) {
+            let arc: Vec<f64> = (0..=100).map(|i| i as f64 * 0.001).collect();
+            let n = arc
+                .iter()
+                .map(|&s| Vector3::new(0.0, (s / r).sin(), -(s / r).cos()))
+                .collect();
+            (arc, n)
+        };
+        let (arc, n) = arc_of(0.05);
+        assert!(check_bend(&arc, &n, 0.03).is_ok());
+        let (arc, n) = arc_of(0.02);
+        match check_bend(&arc, &n, 0.03).unwrap_err() {
+            Error::TightBend {
+                turn_deg,
+                window_mm,
+                radius_cm,
+                min_radius_cm,
+                ..
+            } => {
+                assert!((window_mm - 10.0).abs() < 1e-6);
+                assert!((turn_deg - 0.5f64.to_degrees()).abs() < 1e-6, "{turn_deg}");
+                assert!((radius_cm - 2.0).abs() < 1e-6 && min_radius_cm == 3.0);
+            }
+            e => panic!("{e}"),
+        }
+        assert!(check_bend(&arc, &n, 0.0).is_ok(), "0 accepts any bend");
+        // A path shorter than the window has nothing to measure.
+        assert!(check_bend(&arc[..5], &n[..5], 0.03).is_ok());
+    }
+
+    #[test]
+    fn a_fold_is_refused_and_a_gentle_crease_followed() {
+        let k = intr();
+        let pixels = [[211.5, 40.0], [211.5, 200.0]];
+        let cfg = SurfacePlanConfig::default();
+        // A fold 8 mm deep and 4 mm wide (its sides slope at up to 50°), 0.22 m along.
+        let d = groove(&k, 119.5, 0.008, 0.004);
+        let view = DepthView::Metres(d.view());
+        let err = plan_surface_stroke(&view, &k, &pixels, &cfg, None).unwrap_err();
+        match &err {
+            Error::TightBend { arc_m, .. } => {
+                assert!((0.17..0.23).contains(arc_m), "at the fold: {err}")
+            }
+            e => panic!("{e}"),
+        }
+        assert!(err.to_string().contains("bends too tightly"), "{err}");
+        assert_eq!(err.kind(), crate::ErrorKind::Fit);
+        // The same fold with the check off is planned.
+        let off = SurfacePlanConfig {
+            min_bend_radius_m: 0.0,
+            ..cfg
+        };
+        assert!(plan_surface_stroke(&view, &k, &pixels, &off, None).is_ok());
+        // The same depth over 3 cm: an ordinary hollow of a back (slopes up to 9°).
+        let d = groove(&k, 119.5, 0.008, 0.03);
+        let view = DepthView::Metres(d.view());
+        assert!(plan_surface_stroke(&view, &k, &pixels, &cfg, None).is_ok());
+        // A bad limit is named.
+        let bad = SurfacePlanConfig {
+            min_bend_radius_m: f64::NAN,
+            ..cfg
+        };
+        let e = plan_surface_stroke(&view, &k, &pixels, &bad, None).unwrap_err();
+        assert!(e.to_string().contains("min_bend_radius_m"), "{e}");
     }
 
     #[test]

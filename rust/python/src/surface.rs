@@ -125,7 +125,8 @@ fn plan_dict<'py>(
 #[pyfunction(name = "plan_surface_stroke")]
 #[pyo3(signature = (depth, intrinsics, depth_scale, pixels, *, step_m, band_m, margin_m,
     knot_m, pad_radius_m, min_depth_m, max_depth_m, press_depth_m, min_points, max_gap_m,
-    max_extrapolation_m, stride_px = 1.0, penalty = None, adaptive_penalty = true, robot_capsules = None, transform = None))]
+    max_extrapolation_m, stride_px = 1.0, penalty = None, adaptive_penalty = true,
+    min_bend_radius_m = None, robot_capsules = None, transform = None))]
 #[allow(clippy::too_many_arguments)]
 fn py_plan_surface_stroke<'py>(
     py: Python<'py>,
@@ -147,6 +148,7 @@ fn py_plan_surface_stroke<'py>(
     stride_px: f64,
     penalty: Option<f64>,
     adaptive_penalty: bool,
+    min_bend_radius_m: Option<f64>,
     robot_capsules: Option<FilterArgs<'py>>,
     transform: Option<PyReadonlyArray2<'py, f64>>,
 ) -> BindResult<Bound<'py, PyDict>> {
@@ -183,6 +185,8 @@ fn py_plan_surface_stroke<'py>(
         step_m,
         pad_radius_m,
         press_depth_m,
+        min_bend_radius_m: min_bend_radius_m
+            .unwrap_or(SurfacePlanConfig::default().min_bend_radius_m),
     };
     let px: Vec<[f64; 2]> = pixels.iter().map(|&(u, v)| [u, v]).collect();
     let depth = DepthArray::extract(depth)?;
