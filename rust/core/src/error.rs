@@ -88,6 +88,45 @@ pub enum Error {
         /// The minimum accepted.
         min_px: f64,
     },
+    /// A path through via pixels ends where it starts: the stroke's start → end axis (of
+    /// `s_m` and the eq. 1 tilt) would be undefined.
+    #[error("start and end pixels are {distance_px:.2} px apart; a path through via pixels must end at least {min_px} px from its start (a closed loop has no start → end axis)")]
+    ClosedPath {
+        /// Distance between start and end (pixels).
+        distance_px: f64,
+        /// The minimum accepted.
+        min_px: f64,
+    },
+    /// The path turns more tightly on the back than the pad can follow (a via that doubles
+    /// back, a zigzag): the tool would spin about its axis on the skin.
+    #[error("the path turns with a radius of {radius_m:.4} m at {arc_m:.4} m along it (the tool would swing {angle_deg:.0}° within {step_m:.4} m); the pad follows turns of at least {min_radius_m} m radius — space out or smooth the via pixels")]
+    SharpTurn {
+        /// Distance along the path where it happens (metres on the back).
+        arc_m: f64,
+        /// Radius of the turn there (metres).
+        radius_m: f64,
+        /// How far the tool's y axis swings over the step (degrees).
+        angle_deg: f64,
+        /// The step (metres of arc length).
+        step_m: f64,
+        /// The smallest radius accepted (metres).
+        min_radius_m: f64,
+    },
+    /// The surface around the path would need more B-spline coefficients than a plan may
+    /// solve for (a path looping over most of the image, a tiny `knot_m`).
+    #[error("the surface around the path spans {width_m:.3} m x {height_m:.3} m: {coefficients} B-spline coefficients at knot_m = {knot_m} m, more than {max}; shorten the path, keep it on the back or use wider knots")]
+    SurfaceTooLarge {
+        /// Extent along the path's chord (metres).
+        width_m: f64,
+        /// Extent across it (metres).
+        height_m: f64,
+        /// Coefficients the fit would solve for.
+        coefficients: usize,
+        /// Knot spacing (metres).
+        knot_m: f64,
+        /// The most accepted.
+        max: usize,
+    },
     /// The path's viewing rays leave the fitted surface (the path runs off the back).
     #[error("the path leaves the fitted back at {arc_m:.4} m along it: the viewing ray of pixel ({u:.1}, {v:.1}) does not meet the surface; keep the path on the back")]
     OffSurface {
@@ -283,6 +322,9 @@ impl Error {
             | Error::DegenerateSegment { .. }
             | Error::ViaOutside { .. }
             | Error::PathPixelsTooClose { .. }
+            | Error::ClosedPath { .. }
+            | Error::SharpTurn { .. }
+            | Error::SurfaceTooLarge { .. }
             | Error::RobotModel { .. }
             | Error::BodyMesh { .. }
             | Error::ArmShape { .. }

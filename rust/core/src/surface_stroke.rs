@@ -231,6 +231,7 @@ fn plan_on_surface_impl(
     let frame = StrokeFrame::of_segment(&segment, intrinsics);
     let count = points.len();
     let (poses, roll) = path_tool_poses(&points, &normals, &surface.e1, config.press_depth_m);
+    check_turns(&poses, &arc_m, config.step_m)?;
     let s_m: Vec<f64> = points.iter().map(|p| p.dot(&frame.s_axis)).collect();
     let mut tilt = Vec::with_capacity(count);
     let eq1 = |dz: f64, ds: f64| {
@@ -259,6 +260,40 @@ fn plan_on_surface_impl(
         poses_camera: poses,
         coefficients,
     })
+}
+
+/// Tightest radius (m) the path may turn with on the back. The pad is 4 cm across: on a
+/// turn tighter than its radius its rim would run backwards, and the tool spins about its
+/// axis on the skin (a via that doubles back swings it half a turn within a millimetre). A
+/// 90° corner through one via pixel rounds to some 2 cm; an S along the shoulder blades is
+/// wider still.
+pub const MIN_TURN_RADIUS_M: f64 = 0.01;
+
+/// Refuses poses whose y axis (the path's tangent) swings faster along the arc length
+/// `arc_m` than a turn of [`MIN_TURN_RADIUS_M`]; a last station closer than half a step to
+/// the one before (its tangent comes from a chord that short) is not judged.
+fn check_turns(poses: &[IsometryMatrix3<f64>], arc_m: &[f64], step_m: f64) -> Result<()> {
+    for i in 1..poses.len().min(arc_m.len()) {
+        let ds = arc_m[i] - arc_m[i - 1];
+        if ds < 0.5 * step_m {
+            continue;
+        }
+        let (a, b) = (
+            poses[i - 1].rotation.matrix().column(1).into_owned(),
+            poses[i].rotation.matrix().column(1).into_owned(),
+        );
+        let angle = a.dot(&b).clamp(-1.0, 1.0).acos();
+        if angle.is_nan() || angle * MIN_TURN_RADIUS_M > ds {
+            return Err(Error::SharpTurn {
+                arc_m: arc_m[i - 1],
+                radius_m: ds / angle.max(1e-12),
+                angle_deg: angle.to_degrees(),
+                step_m: ds,
+                min_radius_m: MIN_TURN_RADIUS_M,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Tool poses (camera frame) and lateral tilts (rad) of waypoints `points` with outward unit
@@ -424,6 +459,35 @@ mod tests {
         let err = plan_surface_stroke(&view, &k, &pixels, &SurfacePlanConfig::default(), None)
             .unwrap_err();
         assert!(matches!(err, Error::DataGap { .. }), "{err:?}");
+    }
+
+    #[test]
+    fn a_via_that_doubles_back_or_a_closed_loop_is_refused() {
+        let k = intr();
+        let d = sphere(&k, 0.3, 0.9);
+        let view = DepthView::Metres(d.view());
+        let cfg = SurfacePlanConfig::default();
+        let hairpin = [[211.5, 60.0], [211.5, 180.0], [215.0, 180.0], [215.0, 60.0]];
+        let err = plan_surface_stroke(&view, &k, &hairpin, &cfg, None).unwrap_err();
+        assert!(matches!(err, Error::SharpTurn { .. }), "{err}");
+        let corner = [[180.0, 90.0], [211.5, 119.5], [180.0, 150.0]];
+        plan_surface_stroke(&view, &k, &corner, &cfg, None).unwrap();
+        let loop_ = [[211.5, 60.0], [240.0, 119.5], [211.5, 60.5]];
+        let err = plan_surface_stroke(&view, &k, &loop_, &cfg, None).unwrap_err();
+        assert!(matches!(err, Error::ClosedPath { .. }), "{err}");
+    }
+
+    #[test]
+    fn a_surface_too_large_to_solve_is_refused_before_the_solve() {
+        let k = intr();
+        let d = sphere(&k, 0.3, 0.9);
+        let view = DepthView::Metres(d.view());
+        let mut cfg = SurfacePlanConfig::default();
+        cfg.surface.knot_m = 0.005; // the whole cap (some 0.6 m across) at 5 mm knots
+        cfg.surface.band_m = 0.1;
+        let pixels = [[150.0, 60.0], [280.0, 119.5], [150.0, 180.0]];
+        let err = plan_surface_stroke(&view, &k, &pixels, &cfg, None).unwrap_err();
+        assert!(matches!(err, Error::SurfaceTooLarge { .. }), "{err}");
     }
 
     #[test]

@@ -22,7 +22,7 @@ pub struct ImageCurve {
 }
 
 /// Checks the path pixels: 2..=64 of them, finite, inside the image, consecutive pixels at
-/// least [`MIN_SEGMENT_PX`] apart.
+/// least [`MIN_SEGMENT_PX`] apart, and the end that far from the start (no closed loop).
 pub fn validate_path(pixels: &[[f64; 2]], intrinsics: &Intrinsics) -> Result<()> {
     if pixels.len() < 2 || pixels.len() > MAX_PATH_PIXELS {
         return Err(Error::InvalidParameter {
@@ -74,6 +74,14 @@ pub fn validate_path(pixels: &[[f64; 2]], intrinsics: &Intrinsics) -> Result<()>
                 min_px: MIN_SEGMENT_PX,
             });
         }
+    }
+    let (first, end) = (pixels[0], pixels[last]);
+    let d = (end[0] - first[0]).hypot(end[1] - first[1]);
+    if d < MIN_SEGMENT_PX {
+        return Err(Error::ClosedPath {
+            distance_px: d,
+            min_px: MIN_SEGMENT_PX,
+        });
     }
     Ok(())
 }

@@ -190,6 +190,13 @@ impl SurfaceConfig {
     }
 }
 
+/// Most B-spline coefficients one surface fit may solve for. The banded solve grows with the
+/// coefficients times the square of the shorter side's: a 35 cm stroke in its ±4 cm band
+/// needs some 500, a stroke along the flank whose band sees the wall some 6 400 (0.4 s). On
+/// the 2-core VM at load 8 a path over the wall 1.6 m behind the person took 0.8 s at some
+/// 10 000, 1.2 s at 12 400, 3.2 s at 17 800, and at 40 000 (1 cm knots) ran for minutes.
+pub const MAX_COEFFICIENTS: usize = 12_000;
+
 /// The fitted back around a path, and the path's image curve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Surface {
@@ -381,6 +388,16 @@ impl Surface {
         }
         let ax = Axis::covering(lo[0], hi[0], config.knot_m);
         let bx = Axis::covering(lo[1], hi[1], config.knot_m);
+        let coefficients = ax.len().saturating_mul(bx.len());
+        if coefficients > MAX_COEFFICIENTS {
+            return Err(Error::SurfaceTooLarge {
+                width_m: hi[0] - lo[0],
+                height_m: hi[1] - lo[1],
+                coefficients,
+                knot_m: config.knot_m,
+                max: MAX_COEFFICIENTS,
+            });
+        }
         let bins = Bins::new(ax, bx, BIN_KNOTS * config.knot_m);
 
         // First fit: the main region, plain least squares; the side regions' samples kept.
