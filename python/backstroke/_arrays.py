@@ -67,7 +67,7 @@ def real_number(name: str, value: object) -> float:
     try:
         return float(value)  # type: ignore[arg-type]
     except OverflowError:  # an int beyond float's range
-        return math.copysign(math.inf, value)  # type: ignore[arg-type]
+        return math.inf if value > 0 else -math.inf  # type: ignore[operator]
 
 
 def short(value: Any, limit: int = 40) -> str:

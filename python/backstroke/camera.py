@@ -197,6 +197,12 @@ def as_depth_array(
     """A depth frame as the core reads it: uint16 raw units, or float32 metres."""
     if not isinstance(depth, np.ndarray):
         raise InputError(f"depth must be a numpy array, got {type(depth).__name__}")
+    if isinstance(depth, np.ma.MaskedArray):
+        # its mask would be dropped silently: the masked pixels (a hand, the arm) planned on
+        raise InputError(
+            "depth is a masked array; mark the pixels to drop as holes instead "
+            "(0 in a uint16 frame, NaN in a float one), e.g. depth.filled(0)"
+        )
     if depth.ndim != 2:
         raise InputError(f"depth must be a 2-D (H, W) array, got shape {depth.shape}")
     if depth.shape != intrinsics.shape:

@@ -7,7 +7,7 @@ paper's section II (one cubic of one image line), ``"linear"`` the straight base
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence, Set
 from dataclasses import dataclass
 from typing import Any, Literal, cast
 
@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
+from ._arrays import _is_real, float64_array, real_number, short
 from .camera import DEFAULT_MAX_DEPTH_M, DEFAULT_MIN_DEPTH_M, Intrinsics, as_depth_array
 from .errors import InputError
 from .frames import check_rigid
@@ -142,11 +143,29 @@ class StrokePlan:
 
 
 def _pixel(name: str, value: object) -> tuple[float, float]:
+    """A pixel (u, v): an ordered pair of real numbers (a tuple, list or array of 2) — not a
+    set or a dict, whose order is not (u, v), nor booleans or text; out-of-range values pass
+    as ±inf for the core to refuse as outside the image."""
+    bad = InputError(f"{name} must be a pixel (u, v) of two numbers, got {short(value)}")
+    if isinstance(value, str | bytes | Mapping | Set) or not isinstance(
+        value, Sequence | np.ndarray
+    ):
+        raise bad
     try:
-        a, b = cast("Sequence[Any]", value)
-        return (float(a), float(b))
+        a, b = value
     except (TypeError, ValueError):
-        raise InputError(f"{name} must be a pixel (u, v), got {value!r}") from None
+        raise bad from None
+    if not (_is_real(a) and _is_real(b)):
+        raise bad
+    return (real_number(name, a), real_number(name, b))
+
+
+def _via(via: object) -> tuple[tuple[float, float], ...]:
+    """The via pixels: an ordered sequence (list, tuple, (N, 2) array, or an iterator) of
+    pixels; a set, a dict or text is refused (no order, or not pixels)."""
+    if isinstance(via, str | bytes | Mapping | Set) or not isinstance(via, Iterable):
+        raise InputError(f"via must be a sequence of pixels (u, v), got {short(via)}")
+    return tuple(_pixel(f"via[{i}]", p) for i, p in enumerate(via))
 
 
 def _number(name: str, value: object) -> float:
@@ -286,7 +305,7 @@ def plan_stroke(
     press = _number("press_depth_m", press_depth_m)
     if lateral not in LATERAL:
         raise InputError(f"lateral must be one of {', '.join(LATERAL)}, got {lateral!r}")
-    if len(via) != 0:
+    if _via(via):
         raise InputError(f"via pixels need method='surface'; {method!r} follows one image line")
     raw = _core.plan_stroke(
         arr,
@@ -440,19 +459,16 @@ def _plan_surface(
     if type(via) is tuple and len(via) == 0:
         via_px: tuple[tuple[float, float], ...] = ()
     else:
-        try:
-            via_px = tuple(_pixel(f"via[{i}]", p) for i, p in enumerate(via))
-        except TypeError:
-            raise InputError(f"via must be a sequence of pixels (u, v), got {via!r}") from None
+        via_px = _via(via)
     if T_robot_camera is None:
         frame, T = "camera", _IDENTITY
         transform = None
     else:
         frame = "robot"
-        try:
-            T = _readonly(np.array(T_robot_camera, dtype=np.float64))
-        except (TypeError, ValueError):
-            raise InputError("T_robot_camera must be a 4x4 matrix of numbers") from None
+        # the core checks rigidity; the numbers are checked here (no bool, complex, text)
+        T = _readonly(
+            float64_array(T_robot_camera, "T_robot_camera must be a 4x4 matrix of numbers").copy()
+        )
         if T.shape != (4, 4):
             raise InputError(f"T_robot_camera must be a 4x4 matrix, got shape {T.shape}")
         transform = T
