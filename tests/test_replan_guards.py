@@ -167,6 +167,29 @@ def test_every_spliced_trajectory_of_a_frame_sequence_is_within_the_limits(parts
     assert n_replanned > 30, rp.counts
 
 
+def test_a_steady_drift_faster_than_breathing_is_refused_not_followed(parts) -> None:  # type: ignore[no-untyped-def]
+    # 2 mm per frame at 30 Hz (60 mm/s, twice max_surface_speed_mps): each step alone fits
+    # in speed x dt + the noise allowance (1 + 1.5 mm), so a check against the last frame
+    # only followed it frame by frame until the offset bound; over the window it is refused.
+    rp = _replanner(parts)
+    depth, home = parts["depth"], parts["home"]
+    t = 0.3
+    assert rp.update(depth, t, home, now_s=t).kind == "replanned"
+    kinds = []
+    for i in range(1, 7):
+        t = 0.3 + i / 30
+        kinds.append(rp.update(_shifted(depth, 2 * i), t, home, now_s=t).kind)
+    assert kinds[0] == "replanned" and set(kinds[1:]) == {"too_fast"}, kinds
+    assert rp.shape[0] < 0.0025  # the plan stayed where the first step put it
+    # a slow drift (1 mm every other frame, 15 mm/s) is still followed
+    rp = _replanner(parts, refuse_repeated_frames=False)
+    kinds = [rp.update(depth, 0.3, home, now_s=0.3).kind]
+    for i in range(1, 13):
+        t = 0.3 + i / 30
+        kinds.append(rp.update(_shifted(depth, i // 2 + 1), t, home, now_s=t).kind)
+    assert set(kinds) == {"replanned"}, kinds
+
+
 def test_an_all_nan_float_frame_is_a_lost_back(parts) -> None:  # type: ignore[no-untyped-def]
     rp = _replanner(parts)
     nan = np.full(parts["depth"].shape, np.nan, dtype=np.float32)
@@ -200,6 +223,8 @@ def test_an_all_nan_float_frame_is_a_lost_back(parts) -> None:  # type: ignore[n
         ("blend_s", 0.001),  # under one sample
         ("limits", (3.0,) * 6),
         ("method", None),
+        ("speed_window_s", 0.0),
+        ("speed_window_s", math.inf),
     ],
 )
 def test_replan_config_validates_every_field(field: str, value: object) -> None:

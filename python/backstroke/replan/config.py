@@ -81,6 +81,11 @@ class ReplanConfig:
     """Fastest the fitted surface may move between good frames (m/s)."""
     noise_allowance_m: float = 0.0015
     """Change between frames that depth noise alone can cause (m), added to the speed bound."""
+    speed_window_s: float = 0.5
+    """The speed check compares a fit with every good fit of this last stretch of time (s),
+    not only the last one: the noise allowance is granted once over the window, so a steady
+    motion faster than ``max_surface_speed_mps`` is refused within a few frames instead of
+    being followed at up to ``noise_allowance_m`` per frame."""
     max_offset_m: float = 0.015
     """Largest offset from the reference shape accepted (m): beyond it, not breathing."""
     spike_rms_m: float = 0.004
@@ -124,6 +129,7 @@ class ReplanConfig:
             ("max_offset_m", 0.1),
             ("spike_rms_m", 0.1),
             ("max_stale_s", 10.0),
+            ("speed_window_s", 10.0),
             ("blend_s", 2.0),
             ("max_blend_s", 5.0),
             ("max_tcp_speed_mps", 1.0),

@@ -144,6 +144,8 @@ class Replanner(_PathMixin):
         """Rows and columns of every line's pixels, concatenated (the frozen-frame check and
         the raw valid count gather them in one go)."""
         self._good: tuple[float, float, float] | None = None  # (t, a, b) of the last good fit
+        self._recent: list[tuple[float, float, float]] = []
+        """The good fits before ``_good`` within ``speed_window_s`` of it (oldest first)."""
         self._good_now_s = -math.inf
         """Local time (``now_s``) the last good plan was made: the stale stop's clock (s)."""
         self._last_frame_s = -math.inf
@@ -225,6 +227,7 @@ class Replanner(_PathMixin):
         self._line_cols = np.concatenate([ln.pixels[1] for ln in lines])
         self.coefficients = plan.coefficients
         self._good = (t_s, 0.0, 0.0)
+        self._recent = []
         self._good_now_s = t_s
         self._last_frame_s = t_s
         return plan
@@ -493,10 +496,14 @@ class Replanner(_PathMixin):
                 now, "jump", f"surface {abs(a) * 1000:.1f} mm off the reference", wall0
             )
         assert self._good is not None
-        t_g, a_g, b_g = self._good
-        moved = abs(a - a_g) + abs(b - b_g) * half
-        # timestamps only increase (checked above), so the interval is positive
-        allowed = c.max_surface_speed_mps * (ts - t_g) + c.noise_allowance_m
+        # Against the last good fit and every one before it within the window: the noise
+        # allowance counts once, so a steady fast drift cannot ride on it frame by frame.
+        for t_g, a_g, b_g in (self._good, *reversed(self._recent)):
+            moved = abs(a - a_g) + abs(b - b_g) * half
+            # timestamps only increase (checked above), so the interval is positive
+            allowed = c.max_surface_speed_mps * (ts - t_g) + c.noise_allowance_m
+            if not moved <= allowed:
+                break
         if not moved <= allowed:
             return self._keep_or_stop(
                 now,
@@ -508,7 +515,7 @@ class Replanner(_PathMixin):
         ref = self._lines[0].reference
         coef = (ref[0], ref[1], ref[2] + b, ref[3] + a - b * s_mid)
         if tracking or self.trajectory is None:  # off the stroke: remember the shape only
-            self._good = (ts, a, b)
+            self._remember_good(ts, a, b)
             self._good_now_s = now
             self.coefficients = coef
             return self._result(now, "replanned", "shape updated", wall0, offset=a, coef=coef)
@@ -536,18 +543,28 @@ class Replanner(_PathMixin):
         self._undo = (
             self.trajectory,
             self._good,
+            tuple(self._recent),
             self._good_now_s,
             self.coefficients,
             self._target,
         )
         self.trajectory = spliced
         self._target = new
-        self._good = (ts, a, b)
+        self._remember_good(ts, a, b)
         self._good_now_s = now
         self.coefficients = coef
         return self._result(
             now, "replanned", "", wall0, offset=a, coef=coef, trajectory=self.trajectory
         )
+
+    def _remember_good(self, ts: float, a: float, b: float) -> None:
+        """``(ts, a, b)`` becomes the last good fit; the one before joins the window's."""
+        if self._good is not None:
+            self._recent.append(self._good)
+        horizon = ts - self.config.speed_window_s
+        while self._recent and self._recent[0][0] < horizon:
+            self._recent.pop(0)
+        self._good = (ts, a, b)
 
     def revert(self, now_s: float, why: str) -> ReplanResult:
         """Takes back the last ``replanned`` result: the caller could not follow it (it came
@@ -559,10 +576,11 @@ class Replanner(_PathMixin):
         now = _finite("now_s", now_s)
         if self._undo is None:
             raise InputError("revert: the last update made no trajectory to take back")
-        traj, good, good_now, coef, target = self._undo
+        traj, good, recent, good_now, coef, target = self._undo
         self._target = target  # type: ignore[assignment]
         self.trajectory = traj  # type: ignore[assignment]
         self._good = good  # type: ignore[assignment]
+        self._recent = list(recent)  # type: ignore[call-overload]
         self._good_now_s = good_now  # type: ignore[assignment]
         self.coefficients = coef  # type: ignore[assignment]
         self._undo = None
