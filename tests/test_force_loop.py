@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -191,3 +193,46 @@ def test_butterworth_passes_dc_and_cuts_noise() -> None:
     y = np.array([f(np.array([2.0 + rng.normal()]))[0] for _ in range(5000)])
     assert abs(y[500:].mean() - 2.0) < 0.05
     assert 0.1 < y[500:].std() < 0.35  # σ 1 → ≈ sqrt(π·15/500·…) ≈ 0.25
+
+
+@pytest.mark.parametrize(
+    ("gravity", "match"),
+    [
+        (np.full(3, np.nan), "not a unit vector"),  # made the offset NaN, past the ceiling
+        (np.zeros(3), "not a unit vector"),
+        (np.array([0.0, 0.0, -9.81]), "not a unit vector"),  # m/s², not a direction
+    ],
+)
+def test_a_gravity_direction_that_is_not_a_unit_vector_stops_the_loop(
+    gravity: np.ndarray, match: str
+) -> None:
+    loop = _zeroed()
+    rng = np.random.default_rng(7)
+    loop.begin_phase()
+    for i in range(50):
+        loop.update(_reading(loop, 2.0, 1.7, rng), DOWN, control="stroke", stroke_time_s=i * DT)
+    before = loop.offset_m
+    with pytest.raises(ForceFault, match=match):
+        loop.update(_reading(loop, 2.0, 1.7, rng), gravity, control="stroke", stroke_time_s=0.1)
+    assert loop.offset_m == before and math.isfinite(loop.offset_m)
+
+
+def test_force_loop_arguments_are_typed_one_line_errors() -> None:
+    loop = _zeroed()
+    rng = np.random.default_rng(8)
+    loop.begin_phase()
+    ok = _reading(loop, 2.0, 1.7, rng)
+    with pytest.raises(InputError, match="F/T reading must be 6 numbers"):
+        loop.update(["a"] * 6, DOWN, control="stroke")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="complex"):
+        loop.update(ok + 1j, DOWN, control="stroke")
+    with pytest.raises(InputError, match="booleans"):
+        loop.update(np.ones(6, dtype=bool), DOWN, control="stroke")
+    with pytest.raises(InputError, match="gravity_sensor must have shape"):
+        loop.update(ok, np.zeros(2), control="stroke")
+    with pytest.raises(InputError, match="stroke_time_s must be finite"):  # NaN: no timeout
+        loop.update(ok, DOWN, control="stroke", stroke_time_s=math.nan)
+    with pytest.raises(InputError, match="dt_s must be a number"):
+        ForceLoop(ForceLoopConfig(), "0.002")  # type: ignore[arg-type]
+    with pytest.raises(ForceFault, match="invalid reading"):
+        loop.update(np.zeros(5), DOWN, control="stroke")

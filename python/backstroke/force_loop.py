@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ._arrays import float64_array, real_number
 from .errors import InputError, SafetyError
 
 __all__ = [
@@ -210,6 +211,7 @@ class ForceLoop:
     direction in the sensor frame; raises :class:`ForceFault` when it must stop."""
 
     def __init__(self, config: ForceLoopConfig, dt_s: float) -> None:
+        dt_s = real_number("dt_s", dt_s)
         if not (math.isfinite(dt_s) and 0 < dt_s <= 0.01):
             raise InputError(f"the force loop runs at >= 100 Hz; dt {dt_s} s")
         self.config, self.dt_s = config, dt_s
@@ -239,7 +241,7 @@ class ForceLoop:
         ``raw_window`` (K, 6), K ≥ 10; ``gravity_sensor`` (3,) or one per reading (K, 3).
         Refuses (ForceFault) a window that is not still, a bias outside the sensor's accuracy
         band, or a zero that moved from the last one."""
-        w = np.asarray(raw_window, dtype=np.float64)
+        w = float64_array(raw_window, "zeroing needs (K >= 10, 6) F/T readings (numbers)")
         c, s = self.config, self.config.sensor
         if w.ndim != 2 or w.shape[1] != 6 or w.shape[0] < 10:
             raise InputError(f"zeroing needs (K >= 10, 6) readings, got {w.shape}")
@@ -252,13 +254,13 @@ class ForceLoop:
                 f"the F/T reading is not still while zeroing (σ {spread:.2f} N); "
                 "something touches the pad — not zeroing, stopped"
             )
-        g = np.asarray(gravity_sensor, dtype=np.float64)
+        g = float64_array(gravity_sensor, "gravity_sensor must be numbers (unit vectors)")
         if g.ndim == 2:  # one gravity direction per reading: the arm turned while zeroing
             if g.shape != (w.shape[0], 3):
                 raise InputError(f"zeroing needs one gravity direction per reading, got {g.shape}")
-            payload = np.mean([self.payload_wrench(gi) for gi in g], axis=0)
+            payload = np.mean([self.payload_wrench(self._gravity(gi)) for gi in g], axis=0)
         else:
-            payload = self.payload_wrench(g)
+            payload = self.payload_wrench(self._gravity(g))
         bias = w.mean(axis=0) - payload
         if float(np.max(np.abs(bias[:3]))) > 1.5 * s.force_accuracy_n:
             raise ForceFault(
@@ -286,6 +288,20 @@ class ForceLoop:
         ):
             self._fault("the F/T sensor is saturated")
 
+    def _gravity(self, gravity_sensor: object) -> F64:
+        """The gravity direction (3,): a unit vector (within 5 %), sensor frame. Not one — a
+        NaN from the arm's pose, a vector in m/s² — is a fault: the payload compensation
+        would be wrong (NaN slipped past the force ceiling and made the offset NaN)."""
+        g = float64_array(gravity_sensor, "gravity_sensor must be 3 numbers (a unit vector)")
+        if g.shape != (3,):
+            raise InputError(f"gravity_sensor must have shape (3,), got {g.shape}")
+        norm = float(np.linalg.norm(g))
+        if not abs(norm - 1.0) <= 0.05:
+            self._fault(
+                f"the gravity direction {g.tolist()} is not a unit vector (|g| = {norm:.3g})"
+            )
+        return g
+
     def _fault(self, reason: str) -> None:
         self.faulted = reason
         raise ForceFault(f"{reason}; stopped without pushing further")
@@ -312,9 +328,15 @@ class ForceLoop:
         ``as_received``: the reading as the sensor sent it (before a change of frame), for
         the frozen-sensor check; default ``raw``."""
         c = self.config
-        raw = np.asarray(raw, dtype=np.float64)
+        raw = float64_array(raw, "the F/T reading must be 6 numbers (N, N·m)")
+        if raw.shape != (6,):  # a malformed sensor packet: a fault, the arm stops
+            self._fault(f"the F/T sensor gave an invalid reading (shape {raw.shape}, not (6,))")
+        t = real_number("stroke_time_s", stroke_time_s)
+        if not math.isfinite(t):
+            raise InputError(f"stroke_time_s must be finite, got {stroke_time_s!r}")
         self._check_raw(raw)
-        seen = raw if as_received is None else np.asarray(as_received, dtype=np.float64)
+        g = self._gravity(gravity_sensor)
+        seen = raw if as_received is None else float64_array(as_received, "as_received: 6 numbers")
         if self._last_raw is not None and np.array_equal(seen, self._last_raw):
             self._same += 1
             if self._same + 1 >= c.freeze_samples:
@@ -322,10 +344,12 @@ class ForceLoop:
         else:
             self._same = 0
         self._last_raw = seen.copy()
-        comp = raw - self.bias - self.payload_wrench(gravity_sensor)
+        comp = raw - self.bias - self.payload_wrench(g)
         filt = self._filter(comp)
         self.force_n = float(filt[2])
         mag = float(np.linalg.norm(filt[:3]))
+        if not (math.isfinite(self.force_n) and math.isfinite(mag)):  # NaN passes a ceiling
+            self._fault("the compensated F/T force is not finite")
         if self.zeroed and mag > c.force_ceiling_n:  # before the zero the bias is unknown
             self._fault(
                 f"contact force {mag:.1f} N (F/T) above the {c.force_ceiling_n:g} N ceiling"
@@ -335,7 +359,7 @@ class ForceLoop:
                 self._fault("the F/T sensor was not zeroed before contact")
             in_contact = self.force_n >= c.contact_floor_n
             if control == "stroke":
-                self._watch_contact(in_contact, stroke_time_s)
+                self._watch_contact(in_contact, t)
             # in the descent only while touching: a noise spike in free air must not wind δ up
             if control == "stroke" or in_contact:
                 self._move((c.setpoint_n - self.force_n) / c.damping_n_s_per_m)
