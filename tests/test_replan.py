@@ -211,6 +211,82 @@ def test_surface_replanner_follows_a_known_offset_and_slope(rig) -> None:  # typ
     np.testing.assert_allclose(end[:3, 3], got[-1, :3, 3], atol=5e-4)
 
 
+def _numpy_surface_poses(rp: Replanner, a_m: float, b: float) -> np.ndarray:
+    """The displaced reference's poses as the replanner computed them in NumPy before the
+    core's SurfacePath: the reference for the core's equality."""
+    pts = rp.displaced_waypoints_camera(a_m, b)
+    n = np.asarray(rp.plan.normals_camera, dtype=np.float64)
+    nn = n - (b * n[:, 2])[:, None] * rp._s_axis[None, :]  # noqa: SLF001
+    nn /= np.linalg.norm(nn, axis=1, keepdims=True)
+    poses, _ = _core.surface_path_poses(
+        pts,
+        np.ascontiguousarray(nn),
+        tuple(rp._s_axis),
+        0.005,
+        np.asarray(rp.T_robot_camera),  # noqa: SLF001
+    )
+    return poses
+
+
+def test_core_surface_path_equals_the_numpy_path(rig) -> None:  # type: ignore[no-untyped-def]
+    """The core's per-frame surface path (one call: displaced poses, arc length, path IK,
+    re-timing with the limit check) equals the stage-by-stage path it replaces (NumPy
+    displacement, ``surface_path_poses``, ``ik_path``, ``resample_within_limits``) to 1e-12,
+    refuses a law it cannot follow as None, and a bad reference with an InputError."""
+    scene, data, _, cubic, _, q0 = rig
+    cam = DepthCamera.of_scene(scene, noise=None)
+    frame = cam.capture(data, seed=0)
+    cam.close()
+    rp = Replanner(
+        scene.intrinsics(),
+        scene.T_base_camera,
+        cubic.robot,
+        cubic.start_px,
+        cubic.end_px,
+        ReplanConfig(speed_mps=0.085, press_depth_m=0.005),
+        arm_shapes=cubic.shapes,
+    )
+    plan = rp.reference(frame.depth, 0.0)
+    rp.begin(0.0, q0)
+    assert len(rp._reference_path()) == len(plan.s_m)  # noqa: SLF001
+    for a_m, b, now in [(0.0, 0.0, 0.0), (0.004, 0.03, 0.5), (-0.003, -0.02, 1.7)]:
+        np.testing.assert_allclose(
+            rp.surface_poses(a_m, b), _numpy_surface_poses(rp, a_m, b), rtol=0, atol=1e-12
+        )
+        got = rp._retimed_surface(a_m, b, now)  # noqa: SLF001
+        want = rp._retimed(_numpy_surface_poses(rp, a_m, b), now)  # noqa: SLF001
+        assert got is not None and want is not None and got.t0_s == want.t0_s
+        for x, y in [(got.q_rad, want.q_rad), (got.qd_rad_s, want.qd_rad_s)]:
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.qdd_rad_s2, want.qdd_rad_s2, rtol=0, atol=1e-9)
+    path = rp._reference_path()  # noqa: SLF001
+    traj = rp.trajectory
+    assert traj is not None
+    p = np.ascontiguousarray(traj.p[100:])
+    fast = np.ascontiguousarray(rp._pd[100:] * 1e3)  # noqa: SLF001
+    pdd = np.ascontiguousarray(rp._pdd[100:])  # noqa: SLF001
+    assert path.retimed(0.0, 0.0, traj.q_rad[100], p, fast, pdd, rp._p_begin, 0.2) is None  # noqa: SLF001
+    with pytest.raises(InputError, match="length"):
+        path.retimed(0.0, 0.0, traj.q_rad[100], p, fast, pdd, 0.0, 0.0)
+    with pytest.raises(InputError, match="finite"):
+        path.poses(float("nan"), 0.0)
+    bad = np.asarray(plan.normals_camera) * 2.0
+    with pytest.raises(InputError, match="unit"):
+        _core.SurfacePath(
+            np.asarray(plan.waypoints_camera),
+            bad,
+            np.asarray(plan.s_m),
+            (0.0, 1.0, 0.0),
+            0.005,
+            np.asarray(rp.T_robot_camera),
+            rp.robot._kin,  # noqa: SLF001
+            np.full(6, 0.1),
+            np.ones(6),
+            np.ones(6),
+            np.ones(6),
+        )
+
+
 def test_self_filter_removes_the_arm_from_the_profile(rig) -> None:  # type: ignore[no-untyped-def]
     scene, data, cam, rp, _, q0 = rig
     traj = rp.begin(0.0, q0)

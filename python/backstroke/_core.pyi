@@ -7,6 +7,7 @@ from numpy.typing import NDArray
 __all__ = [
     "Body",
     "LinkChain",
+    "SurfacePath",
     "UrKinematics",
     "__version__",
     "check_rigid",
@@ -167,6 +168,36 @@ class LinkChain:
         links: int,
     ) -> LinkChain: ...
     def poses(self, q_rad: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+@final
+class SurfacePath:
+    def __new__(
+        cls,
+        points_camera: NDArray[np.float64],
+        normals_camera: NDArray[np.float64],
+        s_m: NDArray[np.float64],
+        s_axis: tuple[float, float, float],
+        press_depth_m: float,
+        T_robot_camera: NDArray[np.float64],
+        kinematics: UrKinematics,
+        max_step_rad: NDArray[np.float64],
+        weights: NDArray[np.float64],
+        velocity_rad_s: NDArray[np.float64],
+        acceleration_rad_s2: NDArray[np.float64],
+    ) -> SurfacePath: ...
+    def __len__(self) -> int: ...
+    def poses(self, a_m: float, b: float) -> NDArray[np.float64]: ...
+    def retimed(
+        self,
+        a_m: float,
+        b: float,
+        seed: NDArray[np.float64],
+        p: NDArray[np.float64],
+        p_dot: NDArray[np.float64],
+        p_ddot: NDArray[np.float64],
+        p_begin: float,
+        length_m: float,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None: ...
 
 @final
 class UrKinematics:

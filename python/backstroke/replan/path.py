@@ -51,6 +51,8 @@ class _PathMixin:
     _vmax: F64
     _amax: F64
     _good: tuple[float, float, float] | None
+    _surface_path: _core.SurfacePath | None
+    _surface_path_of: StrokePlan | None
 
     def poses_for(self, shape: tuple[float, float] | None = None) -> F64:
         """(N, 4, 4) TCP poses (robot base frame) of the stroke on the reference displaced by
@@ -116,31 +118,87 @@ class _PathMixin:
         outward normal ``n ∝ (∇z, −1)`` takes the slope change, ``∇z + b·ŝ``, and the poses
         are built as :func:`backstroke.plan_stroke` builds a surface plan's (tool z into the
         back along the normal, y along the path in the tangent plane, pressed
-        ``press_depth_m``; one Rust function for both)."""
+        ``press_depth_m``; one Rust function for both). In the core
+        (``_core.SurfacePath.poses``, built once per reference)."""
+        return self._reference_path().poses(float(a_m), float(b))
+
+    def _reference_path(self) -> _core.SurfacePath:
+        """The core's surface path of the reference plan (what the per-frame path depends on
+        that does not change between frames), built on first use after :meth:`reference`."""
         plan = self.plan
-        assert plan is not None
-        pts = self.displaced_waypoints_camera(a_m, b)
-        n = np.asarray(plan.normals_camera, dtype=np.float64)
-        # n = (∇z, −1)/L with L > 0, so n − b·n_z·ŝ = (∇z + b·ŝ, −1)/L
-        nn = n - (b * n[:, 2])[:, None] * self._s_axis[None, :]
-        nn /= np.linalg.norm(nn, axis=1, keepdims=True)
-        poses, _roll = _core.surface_path_poses(
-            pts,
-            np.ascontiguousarray(nn),
-            (float(self._s_axis[0]), float(self._s_axis[1]), float(self._s_axis[2])),
-            self.config.press_depth_m,
-            np.asarray(self.T_robot_camera, dtype=np.float64),
+        if plan is None:
+            raise InputError("no reference plan yet: call reference() first")
+        if self._surface_path is None or self._surface_path_of is not plan:
+            c = self.config
+            self._surface_path = _core.SurfacePath(
+                np.ascontiguousarray(plan.waypoints_camera, dtype=np.float64),
+                np.ascontiguousarray(plan.normals_camera, dtype=np.float64),
+                np.ascontiguousarray(plan.s_m, dtype=np.float64),
+                (float(self._s_axis[0]), float(self._s_axis[1]), float(self._s_axis[2])),
+                c.press_depth_m,
+                np.asarray(self.T_robot_camera, dtype=np.float64),
+                self.robot._kin,
+                _IK_MAX_STEP_RAD,
+                _IK_WEIGHTS,
+                np.asarray(c.limits.velocity_rad_s, dtype=np.float64),
+                np.asarray(c.limits.acceleration_rad_s2, dtype=np.float64),
+            )
+            self._surface_path_of = plan
+        return self._surface_path
+
+    def _splice_sample(self, now_s: float) -> tuple[JointTrajectory, int, int]:
+        """The executing trajectory, its first sample at or after ``now_s`` (``i0``) and that
+        sample's index on the stroke's time law (``k0``, into ``_pd`` / ``_pdd``)."""
+        old = self.trajectory
+        assert old is not None
+        dt = old.dt_s
+        i0 = min(max(int(math.ceil((now_s - old.t0_s) / dt - 1e-9)), 0), len(old) - 1)
+        k0 = int(round((old.t0_s + i0 * dt - self._t0_begin) / dt))
+        return old, i0, k0
+
+    def _rest(
+        self, old: JointTrajectory, i0: int, out: tuple[F64, F64, F64] | None
+    ) -> JointTrajectory | None:
+        if out is None:
+            return None
+        qs, qd, qdd = out
+        return JointTrajectory(
+            old.t0_s + i0 * old.dt_s,
+            old.dt_s,
+            qs,
+            qd,
+            qdd,
+            old.p[i0:],
+            old.cruise[i0:],
+            "stroke",
+            old.speed_scale,
+            dict(old.tags),
         )
-        return poses
+
+    def _retimed_surface(self, a_m: float, b: float, now_s: float) -> JointTrajectory | None:
+        """:meth:`_retimed` of the reference surface plan displaced by ``(a_m, b)``
+        (:meth:`surface_poses`), in one core call: poses, arc length, path IK from the
+        executing joints and the re-timing with the joint-limit check
+        (``_core.SurfacePath.retimed``; equal to :meth:`_retimed` of :meth:`surface_poses`)."""
+        old, i0, k0 = self._splice_sample(now_s)
+        p = old.p[i0:]
+        out = self._reference_path().retimed(
+            a_m,
+            b,
+            old.q_rad[i0],
+            p,
+            self._pd[k0 : k0 + len(p)],
+            self._pdd[k0 : k0 + len(p)],
+            self._p_begin,
+            float(self._arc0[-1]),
+        )
+        return self._rest(old, i0, out)
 
     def _retimed(self, poses: F64, now_s: float) -> JointTrajectory | None:
         """The rest of the stroke along TCP ``poses`` (robot base frame, at the reference
         plan's stations) from ``now_s`` on the executing time law; None when it would break
         the joint limits."""
-        old = self.trajectory
-        assert old is not None
-        dt = old.dt_s
-        i0 = min(max(int(math.ceil((now_s - old.t0_s) / dt - 1e-9)), 0), len(old) - 1)
+        old, i0, k0 = self._splice_sample(now_s)
         pos = poses[:, :3, 3]
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
         L0, L1 = float(self._arc0[-1]), float(arc[-1])
@@ -153,7 +211,6 @@ class _PathMixin:
         q = self.robot._kin.ik_path(
             np.ascontiguousarray(poses[j0:]), old.q_rad[i0], _IK_MAX_STEP_RAD, _IK_WEIGHTS
         )
-        k0 = int(round((old.t0_s + i0 * dt - self._t0_begin) / dt))
         # re-timed and checked against the joint limits in one core call
         out = _core.resample_within_limits(
             np.ascontiguousarray(arc[j0:]),
@@ -166,18 +223,4 @@ class _PathMixin:
             self._vmax,
             self._amax,
         )
-        if out is None:
-            return None
-        qs, qd, qdd = out
-        return JointTrajectory(
-            old.t0_s + i0 * dt,
-            dt,
-            qs,
-            qd,
-            qdd,
-            p,
-            old.cruise[i0:],
-            "stroke",
-            old.speed_scale,
-            dict(old.tags),
-        )
+        return self._rest(old, i0, out)

@@ -134,6 +134,9 @@ class Replanner(_PathMixin):
         self._cpu0 = 0.0
         self.plan: StrokePlan | None = None
         """The reference plan (the stroke's shape captured once)."""
+        self._surface_path: _core.SurfacePath | None = None
+        """The core's per-frame surface path of :attr:`plan` (built on first use)."""
+        self._surface_path_of: StrokePlan | None = None
         self.trajectory: JointTrajectory | None = None
         """The trajectory being executed (after :meth:`begin`)."""
         self.coefficients: tuple[float, float, float, float] | None = None
@@ -477,8 +480,10 @@ class Replanner(_PathMixin):
         r = np.concatenate(r_all)
         s_mid = 0.5 * (float(self.plan.s_m[0]) + float(self.plan.s_m[-1]))
         a, b, inl, res = _tukey_fit(s - s_mid, r)
-        frac = float(inl.mean())
-        rms = float(np.sqrt(np.mean(res[inl] ** 2))) if inl.any() else math.inf
+        # np.mean's own arithmetic (one add.reduce, one division) without its Python wrapper
+        kept = int(np.count_nonzero(inl))
+        frac = kept / inl.size
+        rms = math.sqrt(float(np.add.reduce(res[inl] ** 2)) / kept) if kept else math.inf
         # Written so that a NaN fraction or RMS is refused too.
         if not (frac >= c.min_inlier_fraction and rms <= c.spike_rms_m):
             return self._keep_or_stop(
@@ -513,8 +518,10 @@ class Replanner(_PathMixin):
             self.coefficients = coef
             return self._result(now, "replanned", "shape updated", wall0, offset=a, coef=coef)
         try:
-            poses = self.surface_poses(a, b) if c.method == "surface" else self.stroke_poses(coef)
-            new = self._retimed(poses, now)
+            if c.method == "surface":
+                new = self._retimed_surface(a, b, now)
+            else:
+                new = self._retimed(self.stroke_poses(coef), now)
         except BackstrokeError as e:
             return self._keep_or_stop(now, "kinematics", str(e), wall0)
         if new is None:

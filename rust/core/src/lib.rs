@@ -20,6 +20,7 @@ pub mod frames;
 pub mod kinematics;
 pub mod link_chain;
 pub mod profile;
+pub mod replan_path;
 pub mod resample;
 pub mod robust_line;
 pub mod scene;

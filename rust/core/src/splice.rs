@@ -159,7 +159,8 @@ fn write_spliced(
 ) {
     let t_s = nb as f64 * dt_s;
     let n_old = old.len();
-    for k in 0..n {
+    let head = n.min(nb);
+    for k in 0..head {
         let (w, wd, wdd) = weights(k, nb, t_s);
         let r = 6 * k;
         match target {
@@ -172,11 +173,6 @@ fn write_spliced(
                     qd[j] = old.qd[j] + w * dqd + wd * dq;
                     qdd[j] = old.qdd[j] + w * dqdd + 2.0 * wd * dqd + wdd * dq;
                 }
-            }
-            None if k >= nb => {
-                q[r..r + 6].copy_from_slice(&new.q[r..r + 6]);
-                qd[r..r + 6].copy_from_slice(&new.qd[r..r + 6]);
-                qdd[r..r + 6].copy_from_slice(&new.qdd[r..r + 6]);
             }
             None => {
                 // past its end the old trajectory rests at its last position
@@ -199,6 +195,34 @@ fn write_spliced(
                         qddo[j] + w * (new.qdd[r + j] - qddo[j]) + 2.0 * wd * dqd + wdd * dq;
                 }
             }
+        }
+    }
+    // Past the blend the weight is 1 and its derivatives 0: the change added whole (with a
+    // target) or `new` itself, in flat loops over the rest of the arrays.
+    let (a, b) = (6 * head, 6 * n);
+    if a >= b {
+        return;
+    }
+    match target {
+        Some(tg) => {
+            let tail = |out: &mut [f64], o: &[f64], nw: &[f64], t: &[f64]| {
+                for (((y, &o), &nw), &t) in out[a..b]
+                    .iter_mut()
+                    .zip(&o[a..b])
+                    .zip(&nw[a..b])
+                    .zip(&t[a..b])
+                {
+                    *y = o + (nw - t);
+                }
+            };
+            tail(q, old.q, new.q, tg.q);
+            tail(qd, old.qd, new.qd, tg.qd);
+            tail(qdd, old.qdd, new.qdd, tg.qdd);
+        }
+        None => {
+            q[a..b].copy_from_slice(&new.q[a..b]);
+            qd[a..b].copy_from_slice(&new.qd[a..b]);
+            qdd[a..b].copy_from_slice(&new.qdd[a..b]);
         }
     }
 }

@@ -11,6 +11,7 @@ mod errors;
 mod joints;
 mod kinematics;
 mod link_chain;
+mod replan_path;
 mod resample;
 mod scene;
 mod splice;
@@ -26,6 +27,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     scene::register(m)?;
     kinematics::register(m)?;
     link_chain::register(m)?;
+    replan_path::register(m)?;
     resample::register(m)?;
     splice::register(m)?;
     Ok(())
