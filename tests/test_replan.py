@@ -311,6 +311,41 @@ def test_self_filter_removes_the_arm_from_the_profile(rig) -> None:  # type: ign
     assert off_back_mm(filtered).max() < 10  # what is left is the back
 
 
+def test_core_offset_fit_equals_profiles_and_the_tukey_line(rig) -> None:  # type: ignore[no-untyped-def]
+    """``_core.profile_offset_fit`` (one call per frame) equals what it replaces: the lines'
+    profiles with the arm in view filtered out, the residuals against each reference cubic,
+    the Tukey line and its inlier fraction and RMS in NumPy — bit for bit; too few samples
+    give no fit, a reference per line is required."""
+    scene, data, cam, rp, _, q0 = rig
+    traj = rp.begin(0.0, q0)
+    q_mid = traj.q_rad[len(traj) // 3]
+    scene.set_joints(data, q_mid)
+    depth = cam.capture(data, seed=7).depth
+    capsules = (rp._core_shapes, rp._link_poses(q_mid), rp.T_robot_camera, 0.01)  # noqa: SLF001
+    s_mid = 0.5 * (float(rp.plan.s_m[0]) + float(rp.plan.s_m[-1]))
+    s_all, r_all = [], []
+    for line, prof in zip(rp._lines, rp._profiles(depth, capsules), strict=True):  # noqa: SLF001
+        c3, c2, c1, c0 = line.reference
+        s, z = prof[:, 0], prof[:, 1]
+        s_all.append(s)
+        r_all.append(z - (((c3 * s + c2) * s + c1) * s + c0))
+    a, b, inl, res = _tukey_fit(np.concatenate(s_all) - s_mid, np.concatenate(r_all))
+    n, fit = rp._offset_fit(depth, capsules, s_mid)  # noqa: SLF001
+    assert n == sum(len(x) for x in s_all) > rp.config.min_points
+    assert fit == (a, b, float(inl.mean()), float(np.sqrt(np.mean(res[inl] ** 2))))
+    k = rp.intrinsics
+    lines = [(ln.start_px, ln.end_px) for ln in rp._lines]  # noqa: SLF001
+    refs = [ln.reference for ln in rp._lines]  # noqa: SLF001
+    args = (depth, k.as_core(), k.depth_scale, lines)
+    kw = {"band_px": 2, "min_depth_m": 0.1, "max_depth_m": 3.0, "iterations": 4}
+    assert (
+        _core.profile_offset_fit(*args, refs, s_mid, min_points=10**5, min_scale_m=5e-4, **kw)[1]
+        is None
+    )
+    with pytest.raises(InputError, match="references"):
+        _core.profile_offset_fit(*args, refs[:1], s_mid, min_points=20, min_scale_m=5e-4, **kw)
+
+
 def test_spike_missing_frame_stale_and_lost_back(rig) -> None:  # type: ignore[no-untyped-def]
     scene, data, cam, rp, frame, q0 = rig
     rp.begin(0.0, q0)

@@ -18,6 +18,7 @@ __all__ = [
     "plan_stroke",
     "plan_surface_stroke",
     "profile_lines",
+    "profile_offset_fit",
     "resample_path",
     "resample_within_limits",
     "self_filter_mask",
@@ -103,6 +104,23 @@ def profile_lines(
     robot_capsules: tuple[list[_ShapeTuple], NDArray[np.float64], NDArray[np.float64], float]
     | None = None,
 ) -> list[NDArray[np.float64]]: ...
+def profile_offset_fit(
+    depth: NDArray[Any],
+    intrinsics: _IntrinsicsTuple,
+    depth_scale: float,
+    lines: list[tuple[tuple[float, float], tuple[float, float]]],
+    references: list[tuple[float, float, float, float]],
+    s_mid_m: float,
+    *,
+    band_px: int,
+    min_depth_m: float,
+    max_depth_m: float,
+    min_points: int,
+    iterations: int,
+    min_scale_m: float,
+    robot_capsules: tuple[list[_ShapeTuple], NDArray[np.float64], NDArray[np.float64], float]
+    | None = None,
+) -> tuple[int, tuple[float, float, float, float] | None]: ...
 def curve_poses(
     coefficients: tuple[float, float, float, float],
     method: str,

@@ -35,12 +35,20 @@ def _line_pixels(
     return v, u
 
 
-def _tukey_fit(s: F64, r: F64, iterations: int = 4) -> tuple[float, float, NDArray[np.bool_], F64]:
+TUKEY_ITERATIONS = 4
+"""Reweighting rounds of the offset fit."""
+TUKEY_MIN_SCALE_M = 5e-4
+"""Floor of the offset fit's residual scale (m)."""
+
+
+def _tukey_fit(
+    s: F64, r: F64, iterations: int = TUKEY_ITERATIONS
+) -> tuple[float, float, NDArray[np.bool_], F64]:
     """Robust line r ≈ a + b·s (metres): Tukey biweight (c = 4.685) on the scale of the
     least-squares residuals' MAD (floor 0.5 mm), in the core. → (a, b, inliers, residuals)."""
     return _core.fit_robust_line(
         np.ascontiguousarray(s, dtype=np.float64),
         np.ascontiguousarray(r, dtype=np.float64),
         iterations,
-        5e-4,
+        TUKEY_MIN_SCALE_M,
     )

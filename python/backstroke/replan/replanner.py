@@ -23,7 +23,7 @@ from ..robot import UrArm
 from ..scene import SelfFilter
 from ..sim.timing import JointTrajectory, time_parametrise
 from .config import ReplanConfig, ReplanEvent, ReplanResult
-from .offset_fit import _Line, _line_pixels, _tukey_fit
+from .offset_fit import TUKEY_ITERATIONS, TUKEY_MIN_SCALE_M, _Line, _line_pixels
 from .path import _PathMixin
 from .splice import splice_within_limits
 
@@ -306,6 +306,36 @@ class Replanner(_PathMixin):
         except BackstrokeError:  # a frame the core refuses has no samples on any line
             return [np.empty((0, 2)) for _ in self._lines]
 
+    def _offset_fit(
+        self, arr: NDArray[np.generic], capsules: object, s_mid: float
+    ) -> tuple[int, tuple[float, float, float, float] | None]:
+        """The frame's offset fit in one core call (``_core.profile_offset_fit``): every
+        line's profile samples (arm pixels dropped), their residuals against the line's
+        reference cubic, the robust (Tukey, :func:`.offset_fit._tukey_fit`'s settings) line
+        ``dz = a + b·(s − s_mid)`` through them. → (samples, (a_m, b, inlier fraction, inlier
+        RMS m)), or (samples, None) with fewer than ``min_points``; a frame the core refuses
+        has no samples."""
+        k = self.intrinsics
+        c = self.config
+        try:
+            return _core.profile_offset_fit(
+                arr,
+                k.as_core(),
+                k.depth_scale,
+                [(ln.start_px, ln.end_px) for ln in self._lines],
+                [ln.reference for ln in self._lines],
+                s_mid,
+                band_px=c.band_px,
+                min_depth_m=DEFAULT_MIN_DEPTH_M,
+                max_depth_m=DEFAULT_MAX_DEPTH_M,
+                min_points=c.min_points,
+                iterations=TUKEY_ITERATIONS,
+                min_scale_m=TUKEY_MIN_SCALE_M,
+                robot_capsules=capsules,  # type: ignore[arg-type]
+            )
+        except BackstrokeError:
+            return 0, None
+
     def _link_poses(self, q: F64) -> F64:
         """(L, 4, 4) the arm's link poses in the base frame at joints ``q`` (rad), as
         :meth:`ArmShapes.link_poses` (tested equal) but posed in the core."""
@@ -457,15 +487,9 @@ class Replanner(_PathMixin):
             self.T_robot_camera,
             c.self_filter_margin_m,
         )
-        s_all, r_all = [], []
-        for line, prof in zip(self._lines, self._profiles(arr, capsules), strict=True):
-            if len(prof):
-                s, z = prof[:, 0], prof[:, 1]
-                s_all.append(s)
-                c3, c2, c1, c0 = line.reference  # z(s) = c3·s³ + c2·s² + c1·s + c0 (Horner)
-                r_all.append(z - (((c3 * s + c2) * s + c1) * s + c0))
-        n = sum(len(s) for s in s_all)
-        if n < c.min_points:
+        s_mid = 0.5 * (float(self.plan.s_m[0]) + float(self.plan.s_m[-1]))
+        n, fit = self._offset_fit(arr, capsules, s_mid)
+        if fit is None:
             if raw_valid >= c.min_points:
                 return self._keep_or_stop(now, "occluded", f"{n} samples beside the arm", wall0)
             return self._result(
@@ -476,14 +500,7 @@ class Replanner(_PathMixin):
                 wall0,
                 stop=True,
             )
-        s = np.concatenate(s_all)
-        r = np.concatenate(r_all)
-        s_mid = 0.5 * (float(self.plan.s_m[0]) + float(self.plan.s_m[-1]))
-        a, b, inl, res = _tukey_fit(s - s_mid, r)
-        # np.mean's own arithmetic (one add.reduce, one division) without its Python wrapper
-        kept = int(np.count_nonzero(inl))
-        frac = kept / inl.size
-        rms = math.sqrt(float(np.add.reduce(res[inl] ** 2)) / kept) if kept else math.inf
+        a, b, frac, rms = fit
         # Written so that a NaN fraction or RMS is refused too.
         if not (frac >= c.min_inlier_fraction and rms <= c.spike_rms_m):
             return self._keep_or_stop(

@@ -88,6 +88,94 @@ pub fn fit_robust_line(s: &[f64], r: &[f64], iterations: usize, min_scale_m: f64
     }
 }
 
+/// The replanner's offset fit on one frame: how many profile samples it had, and when there
+/// were enough, the robust line `dz = a + b·(s − s_mid)` through their residuals against
+/// their lines' reference cubics with its inlier fraction and inlier RMS.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OffsetFit {
+    /// `a` (metres).
+    pub intercept_m: f64,
+    /// `b` (metres per metre).
+    pub slope: f64,
+    /// Inliers / samples.
+    pub inlier_fraction: f64,
+    /// RMS of the inliers' residuals (metres; infinite without inliers).
+    pub rms_m: f64,
+}
+
+/// numpy's pairwise sum of `x` (`np.add.reduce` on a contiguous array): blocks of up to 128
+/// values summed in eight interleaved partial sums, longer arrays split in halves (a
+/// multiple of 8) — so a mean taken here is bit for bit numpy's.
+pub fn numpy_sum(x: &[f64]) -> f64 {
+    let n = x.len();
+    if n < 8 {
+        return x.iter().fold(-0.0, |acc, &v| acc + v);
+    }
+    if n <= 128 {
+        let mut r: [f64; 8] = std::array::from_fn(|j| x[j]);
+        let mut i = 8;
+        while i + 8 <= n {
+            for j in 0..8 {
+                r[j] += x[i + j];
+            }
+            i += 8;
+        }
+        let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for &v in &x[i..] {
+            res += v;
+        }
+        return res;
+    }
+    let half = (n / 2) - (n / 2) % 8;
+    numpy_sum(&x[..half]) + numpy_sum(&x[half..])
+}
+
+/// The offset fit of profile samples `(s, z)` (metres, camera frame) on several lines, each
+/// with its reference cubic `z(s) = c3·s³ + c2·s² + c1·s + c0` (`[c3, c2, c1, c0]`): the
+/// residuals `z − z_ref(s)` of all lines, the robust line through them against `s − s_mid`
+/// ([`fit_robust_line`]), its inlier fraction and the inliers' RMS. → (samples, the fit, or
+/// `None` with fewer than `min_points` samples).
+pub fn fit_offset(
+    lines: &[(&[[f64; 2]], [f64; 4])],
+    s_mid: f64,
+    min_points: usize,
+    iterations: usize,
+    min_scale_m: f64,
+) -> (usize, Option<OffsetFit>) {
+    let n: usize = lines.iter().map(|(p, _)| p.len()).sum();
+    if n < min_points || n == 0 {
+        return (n, None);
+    }
+    let (mut s, mut r) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for (samples, [c3, c2, c1, c0]) in lines {
+        for &[si, zi] in samples.iter() {
+            // Horner, in the order the replanner evaluated it in NumPy
+            r.push(zi - (((c3 * si + c2) * si + c1) * si + c0));
+            s.push(si - s_mid);
+        }
+    }
+    let line = fit_robust_line(&s, &r, iterations, min_scale_m);
+    let kept: Vec<f64> = line
+        .inliers
+        .iter()
+        .zip(&line.residuals_m)
+        .filter(|(&k, _)| k)
+        .map(|(_, &e)| e * e)
+        .collect();
+    let rms_m = if kept.is_empty() {
+        f64::INFINITY
+    } else {
+        (numpy_sum(&kept) / kept.len() as f64).sqrt()
+    };
+    let fit = OffsetFit {
+        intercept_m: line.intercept_m,
+        slope: line.slope,
+        inlier_fraction: kept.len() as f64 / n as f64,
+        rms_m,
+    };
+    (n, Some(fit))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -129,5 +217,34 @@ mod tests {
         assert_eq!((line.intercept_m, line.slope), (0.0, 0.0));
         assert_eq!(line.residuals_m, vec![1.0, 2.0, 3.0]);
         assert!(line.inliers.iter().all(|&k| k));
+    }
+
+    #[test]
+    fn numpy_sum_matches_the_pairwise_order_and_fit_offset_gates() {
+        // 8 interleaved sums: exact on integers whatever the order, so check the value and
+        // the split on a length past one block
+        let x: Vec<f64> = (0..300).map(|i| i as f64).collect();
+        assert_eq!(numpy_sum(&x), 44850.0);
+        assert_eq!(numpy_sum(&x[..5]), 10.0);
+        assert_eq!(numpy_sum(&[]), 0.0);
+        // samples on z = ref + 0.002 + 0.01·(s − 0.05): the fit recovers the displacement
+        let coef = [0.5, -0.2, 0.1, 0.6];
+        let zref = |s: f64| ((coef[0] * s + coef[1]) * s + coef[2]) * s + coef[3];
+        let pts: Vec<[f64; 2]> = (0..50)
+            .map(|i| {
+                let s = 0.002 * i as f64;
+                [s, zref(s) + 0.002 + 0.01 * (s - 0.05)]
+            })
+            .collect();
+        let (n, fit) = fit_offset(&[(&pts, coef), (&pts[..10], coef)], 0.05, 20, 4, 5e-4);
+        let fit = fit.unwrap();
+        assert_eq!(n, 60);
+        assert!((fit.intercept_m - 0.002).abs() < 1e-12 && (fit.slope - 0.01).abs() < 1e-9);
+        assert_eq!(fit.inlier_fraction, 1.0);
+        assert!(fit.rms_m < 1e-12);
+        assert_eq!(
+            fit_offset(&[(&pts[..10], coef)], 0.05, 20, 4, 5e-4),
+            (10, None)
+        );
     }
 }

@@ -1,10 +1,11 @@
 //! Bindings of the profile → fit → stroke stages.
 
-use backstroke_core::camera::DepthRange;
+use backstroke_core::camera::{DepthRange, DepthView, Intrinsics};
 use backstroke_core::fit::{fit_cubic, CubicFit, FitConfig};
 use backstroke_core::frames::rigid_from_matrix;
 use backstroke_core::profile::{extract_profile, Segment};
-use backstroke_core::robust_line::fit_robust_line;
+use backstroke_core::robust_line::{fit_offset, fit_robust_line};
+use backstroke_core::scene::SelfFilter;
 use backstroke_core::stroke::{
     plan_stroke, poses_along, Lateral, Method, PlanConfig, StrokeFrame, StrokePlan,
 };
@@ -217,6 +218,40 @@ fn py_plan_stroke<'py>(
     Ok(plan_dict(py, plan)?)
 }
 
+/// The profile samples `[s, z]` (metres, camera frame; `s` along each line's stroke axis) of
+/// every line on one view, arm pixels dropped by `filter`.
+fn line_samples(
+    view: &DepthView<'_>,
+    k: &Intrinsics,
+    lines: &[((f64, f64), (f64, f64))],
+    band_px: usize,
+    range: DepthRange,
+    filter: Option<&SelfFilter>,
+) -> Result<Vec<Vec<[f64; 2]>>, Error> {
+    lines
+        .iter()
+        .map(|&((u0, v0), (u1, v1))| {
+            let segment = Segment {
+                start_px: [u0, v0],
+                end_px: [u1, v1],
+            };
+            let profile = match filter {
+                Some(f) => {
+                    let keep = |p: &[f64; 3]| f.keep(p);
+                    extract_profile(view, k, segment, band_px, range, Some(&keep))?
+                }
+                None => extract_profile(view, k, segment, band_px, range, None)?,
+            };
+            let axis = StrokeFrame::of_segment(&segment, k).s_axis;
+            Ok(profile
+                .points_camera
+                .iter()
+                .map(|p| [p.dot(&axis), p.z])
+                .collect())
+        })
+        .collect()
+}
+
 /// The profile samples `(s, z)` (metres, camera frame; `s` along each line's stroke axis) of
 /// several lines on one frame, arm pixels dropped by one self-filter built once: what the
 /// replanner reads every camera frame, without fitting or posing anything.
@@ -244,32 +279,79 @@ fn py_profile_lines<'py>(
     let depth = DepthArray::extract(depth)?;
     let view = depth.view(depth_scale);
     view.validate()?;
-    let profiles = py.detach(|| -> Result<Vec<Array2<f64>>, Error> {
-        lines
+    let samples = py.detach(|| line_samples(&view, &k, &lines, band_px, range, filter.as_ref()))?;
+    Ok(samples
+        .into_iter()
+        .map(|v| {
+            let flat: Vec<f64> = v.into_iter().flatten().collect();
+            Array2::from_shape_vec((flat.len() / 2, 2), flat)
+                .expect("2 values a sample")
+                .into_pyarray(py)
+        })
+        .collect())
+}
+
+/// The replanner's per-frame offset fit in one call: the profile samples of `lines` (as
+/// `profile_lines`), their residuals against each line's reference cubic `references[i]`
+/// (`(c3, c2, c1, c0)`, camera frame), the robust line `dz = a + b·(s − s_mid)` through them
+/// (`fit_robust_line` with `iterations`, `min_scale_m`). → `(samples, (a, b, inlier
+/// fraction, inlier RMS m))`, or `(samples, None)` with fewer than `min_points`.
+#[pyfunction(name = "profile_offset_fit")]
+#[pyo3(signature = (depth, intrinsics, depth_scale, lines, references, s_mid_m, *, band_px,
+    min_depth_m, max_depth_m, min_points, iterations, min_scale_m, robot_capsules = None))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn py_profile_offset_fit<'py>(
+    py: Python<'py>,
+    depth: &Bound<'py, PyAny>,
+    intrinsics: IntrinsicsTuple,
+    depth_scale: f64,
+    lines: Vec<((f64, f64), (f64, f64))>,
+    references: Vec<[f64; 4]>,
+    s_mid_m: f64,
+    band_px: usize,
+    min_depth_m: f64,
+    max_depth_m: f64,
+    min_points: usize,
+    iterations: usize,
+    min_scale_m: f64,
+    robot_capsules: Option<FilterArgs<'py>>,
+) -> BindResult<(usize, Option<(f64, f64, f64, f64)>)> {
+    if references.len() != lines.len() {
+        return Err(Error::Shape {
+            what: "references",
+            expected: format!("one cubic per line ({})", lines.len()),
+            got: format!("{}", references.len()),
+        }
+        .into());
+    }
+    let k = self::intrinsics(intrinsics)?;
+    let filter = robot_capsules.as_ref().map(self_filter).transpose()?;
+    let range = DepthRange {
+        min_m: min_depth_m,
+        max_m: max_depth_m,
+    };
+    let depth = DepthArray::extract(depth)?;
+    let view = depth.view(depth_scale);
+    view.validate()?;
+    let (n, fit) = py.detach(|| -> Result<_, Error> {
+        let samples = line_samples(&view, &k, &lines, band_px, range, filter.as_ref())?;
+        let per_line: Vec<(&[[f64; 2]], [f64; 4])> = samples
             .iter()
-            .map(|&((u0, v0), (u1, v1))| {
-                let segment = Segment {
-                    start_px: [u0, v0],
-                    end_px: [u1, v1],
-                };
-                let profile = match &filter {
-                    Some(f) => {
-                        let keep = |p: &[f64; 3]| f.keep(p);
-                        extract_profile(&view, &k, segment, band_px, range, Some(&keep))?
-                    }
-                    None => extract_profile(&view, &k, segment, band_px, range, None)?,
-                };
-                let axis = StrokeFrame::of_segment(&segment, &k).s_axis;
-                let flat: Vec<f64> = profile
-                    .points_camera
-                    .iter()
-                    .flat_map(|p| [p.dot(&axis), p.z])
-                    .collect();
-                Ok(Array2::from_shape_vec((flat.len() / 2, 2), flat).expect("2 values a sample"))
-            })
-            .collect()
+            .zip(&references)
+            .map(|(v, c)| (&v[..], *c))
+            .collect();
+        Ok(fit_offset(
+            &per_line,
+            s_mid_m,
+            min_points,
+            iterations,
+            min_scale_m,
+        ))
     })?;
-    Ok(profiles.into_iter().map(|a| a.into_pyarray(py)).collect())
+    Ok((
+        n,
+        fit.map(|f| (f.intercept_m, f.slope, f.inlier_fraction, f.rms_m)),
+    ))
 }
 
 /// (N, 4, 4) tool poses in the frame of `transform` (`T_frame_camera`) along the curve
@@ -444,6 +526,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(py_fit_cubic, m)?)?;
     m.add_function(wrap_pyfunction!(py_fit_robust_line, m)?)?;
     m.add_function(wrap_pyfunction!(py_profile_lines, m)?)?;
+    m.add_function(wrap_pyfunction!(py_profile_offset_fit, m)?)?;
     m.add_function(wrap_pyfunction!(py_curve_poses, m)?)?;
     m.add_function(wrap_pyfunction!(py_transform_poses, m)?)?;
     m.add_function(wrap_pyfunction!(py_check_rigid, m)?)?;
