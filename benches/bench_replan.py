@@ -18,7 +18,11 @@ not the simulation) under ``SCHED_FIFO`` priority 10, as a real-time controller 
 its planning thread, where the OS allows it (say so when not).
 
     python benches/bench_replan.py [--strokes 5] [--repeat 5] [--method surface|cubic|linear]
-        [--realtime]
+        [--realtime] [--stages]
+
+``--stages``: after the replay, one more pass over the recorded frames with each stage of the
+update timed in this thread's CPU time (p50 / p99 per stage; the rest is the Python between
+them).
 """
 
 from __future__ import annotations
@@ -92,12 +96,66 @@ def _state(rp: Replanner) -> dict[str, object]:
     return {k: rp.__dict__[k] for k in _STATE if k in rp.__dict__}
 
 
+_STAGES = (
+    ("link poses", "backstroke.replan.replanner", "Replanner", "_link_poses"),
+    ("profiles + offset fit", "backstroke.replan.replanner", "Replanner", "_offset_fit"),
+    ("poses + IK + re-timing", "backstroke.replan.path", "_PathMixin", "_retimed_surface"),
+    ("poses + IK + re-timing", "backstroke.replan.path", "_PathMixin", "_retimed"),
+    ("cubic poses", "backstroke.replan.path", "_PathMixin", "stroke_poses"),
+    ("splice", "backstroke.replan.replanner", None, "splice_within_limits"),
+)
+
+
+def _stage_profile(rp: Replanner, recorded: list[tuple[object, float, np.ndarray, object]]) -> None:
+    """Each stage of ``Replanner.update`` timed (thread CPU time) over the recorded frames."""
+    import importlib
+
+    spent: dict[str, float] = {}
+    undo = []
+    for label, mod_name, cls_name, attr in _STAGES:
+        owner: object = importlib.import_module(mod_name)
+        if cls_name is not None:
+            owner = getattr(owner, cls_name)
+        f = getattr(owner, attr)
+
+        def timed(*a: object, _f: object = f, _label: str = label, **k: object) -> object:
+            c0 = time.thread_time_ns()
+            try:
+                return _f(*a, **k)  # type: ignore[operator]
+            finally:
+                spent[_label] = spent.get(_label, 0.0) + (time.thread_time_ns() - c0) * 1e-9
+
+        setattr(owner, attr, timed)
+        undo.append((owner, attr, f))
+    rows: list[dict[str, float]] = []
+    try:
+        for depth, t, q, state in recorded:
+            rp.__dict__.update(state)
+            spent.clear()
+            c0 = time.thread_time_ns()
+            rp.update(depth, t, q, t)  # type: ignore[arg-type]
+            total = (time.thread_time_ns() - c0) * 1e-9
+            rows.append(
+                {**spent, "rest (Python glue)": total - sum(spent.values()), "total": total}
+            )
+    finally:
+        for owner, attr, f in undo:
+            setattr(owner, attr, f)
+    print(f"per stage, thread CPU time over {len(rows)} frames (p50 / p99):")
+    labels = dict.fromkeys([lb for lb, *_ in _STAGES] + ["rest (Python glue)", "total"])
+    for lb in labels:
+        x = np.array([r.get(lb, 0.0) for r in rows]) * 1000
+        if x.any():
+            print(f"  {lb:24s} {np.percentile(x, 50):.3f} / {np.percentile(x, 99):.3f} ms")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--strokes", type=int, default=5)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--method", choices=METHODS, default="surface")
     ap.add_argument("--realtime", action="store_true", help="each update under SCHED_FIFO")
+    ap.add_argument("--stages", action="store_true", help="time each stage of the update too")
     args = ap.parse_args()
     rt = args.realtime and _realtime_allowed()
     if args.realtime and not rt:
@@ -185,6 +243,9 @@ def main() -> None:
             bare.append(time.perf_counter() - t0)
     print(f"replay through Replanner.update, {args.repeat} × {len(recorded)} frames: {_pct(lat)}")
     print(f"  its CPU time: {_pct(cpu)}")
+    if args.stages:
+        with _priority(rt):
+            _stage_profile(rp, recorded)
     if not bare:
         print(f"  no bare plan_stroke({args.method!r}) succeeded on these frames")
         return
