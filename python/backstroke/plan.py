@@ -7,7 +7,7 @@ paper's section II (one cubic of one image line), ``"linear"`` the straight base
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence, Set
 from dataclasses import dataclass
 from typing import Any, Literal, cast
 
@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
+from ._arrays import _is_real, float64_array, real_number, short
 from .camera import DEFAULT_MAX_DEPTH_M, DEFAULT_MIN_DEPTH_M, Intrinsics, as_depth_array
 from .errors import InputError
 from .frames import check_rigid
@@ -37,8 +38,8 @@ DEFAULT_MARGIN_M = 0.03
 #: spine's groove; the noise-scaled penalty keeps it stiff on a noisy frame (README).
 DEFAULT_KNOT_M = 0.01
 #: Relative weight of the surface's third-difference penalty at a residual scale of 1 mm
-#: (one D435 frame at 0.55 m); refits scale it with the squared residual scale unless
-#: ``adaptive_penalty=False``.
+#: (one D435 frame at 0.55 m); refits scale it with the residual scale to the power 2.5
+#: (floor: a hundredth) unless ``adaptive_penalty=False``.
 DEFAULT_PENALTY = 0.05
 #: The tightest bend of the back along the path the pad follows (m): a surface plan whose
 #: tool normal turns faster than a bend of this radius (19° within 10 mm of path) is refused
@@ -148,11 +149,29 @@ class StrokePlan:
 
 
 def _pixel(name: str, value: object) -> tuple[float, float]:
+    """A pixel (u, v): an ordered pair of real numbers (a tuple, list or array of 2) — not a
+    set or a dict, whose order is not (u, v), nor booleans or text; out-of-range values pass
+    as ±inf for the core to refuse as outside the image."""
+    bad = InputError(f"{name} must be a pixel (u, v) of two numbers, got {short(value)}")
+    if isinstance(value, str | bytes | Mapping | Set) or not isinstance(
+        value, Sequence | np.ndarray
+    ):
+        raise bad
     try:
-        a, b = cast("Sequence[Any]", value)
-        return (float(a), float(b))
+        a, b = value
     except (TypeError, ValueError):
-        raise InputError(f"{name} must be a pixel (u, v), got {value!r}") from None
+        raise bad from None
+    if not (_is_real(a) and _is_real(b)):
+        raise bad
+    return (real_number(name, a), real_number(name, b))
+
+
+def _via(via: object) -> tuple[tuple[float, float], ...]:
+    """The via pixels: an ordered sequence (list, tuple, (N, 2) array, or an iterator) of
+    pixels; a set, a dict or text is refused (no order, or not pixels)."""
+    if isinstance(via, str | bytes | Mapping | Set) or not isinstance(via, Iterable):
+        raise InputError(f"via must be a sequence of pixels (u, v), got {short(via)}")
+    return tuple(_pixel(f"via[{i}]", p) for i, p in enumerate(via))
 
 
 def _number(name: str, value: object) -> float:
@@ -238,9 +257,9 @@ def plan_stroke(
     ``depth``: (H, W) uint16 raw units (× ``intrinsics.depth_scale``) or float metres; 0 and NaN
     are holes. ``method``: ``"surface"`` (default) fits the back within ``band_m`` across the
     path and ``margin_m`` beyond its ends as one smooth surface (B-spline, knots ``knot_m``
-    apart, third-difference ``penalty`` at a 1 mm residual scale, scaled with the squared
-    residual scale of each refit when ``adaptive_penalty``; robust to holes, flying pixels,
-    the wall, a hand or the arm) and places waypoints
+    apart, third-difference ``penalty`` at a 1 mm residual scale, scaled with the residual
+    scale of each refit to the power 2.5 when ``adaptive_penalty``; robust to holes, flying
+    pixels, the wall, a hand or the arm) and places waypoints
     every ``step_m`` of arc length along the path on it, the tool's z along the inward normal
     averaged over the pad (``pad_radius_m``), y along the path; ``via`` pixels make the path a
     smooth curve through them; a path along which the back bends more tightly than a radius
@@ -295,7 +314,7 @@ def plan_stroke(
     press = _number("press_depth_m", press_depth_m)
     if lateral not in LATERAL:
         raise InputError(f"lateral must be one of {', '.join(LATERAL)}, got {lateral!r}")
-    if len(via) != 0:
+    if _via(via):
         raise InputError(f"via pixels need method='surface'; {method!r} follows one image line")
     raw = _core.plan_stroke(
         arr,
@@ -450,19 +469,16 @@ def _plan_surface(
     if type(via) is tuple and len(via) == 0:
         via_px: tuple[tuple[float, float], ...] = ()
     else:
-        try:
-            via_px = tuple(_pixel(f"via[{i}]", p) for i, p in enumerate(via))
-        except TypeError:
-            raise InputError(f"via must be a sequence of pixels (u, v), got {via!r}") from None
+        via_px = _via(via)
     if T_robot_camera is None:
         frame, T = "camera", _IDENTITY
         transform = None
     else:
         frame = "robot"
-        try:
-            T = _readonly(np.array(T_robot_camera, dtype=np.float64))
-        except (TypeError, ValueError):
-            raise InputError("T_robot_camera must be a 4x4 matrix of numbers") from None
+        # the core checks rigidity; the numbers are checked here (no bool, complex, text)
+        T = _readonly(
+            float64_array(T_robot_camera, "T_robot_camera must be a 4x4 matrix of numbers").copy()
+        )
         if T.shape != (4, 4):
             raise InputError(f"T_robot_camera must be a 4x4 matrix, got shape {T.shape}")
         transform = T
