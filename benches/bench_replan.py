@@ -84,6 +84,7 @@ _STATE = (
     "_pdd",
     "_arc0",
     "_good",
+    "_recent",
     "_good_now_s",
     "_last_frame_s",
     "_last_line_px",
