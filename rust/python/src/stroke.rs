@@ -218,12 +218,15 @@ fn py_plan_stroke<'py>(
     Ok(plan_dict(py, plan)?)
 }
 
+/// A line of the image from `(u0, v0)` to `(u1, v1)` (pixels).
+type PixelLine = ((f64, f64), (f64, f64));
+
 /// The profile samples `[s, z]` (metres, camera frame; `s` along each line's stroke axis) of
 /// every line on one view, arm pixels dropped by `filter`.
 fn line_samples(
     view: &DepthView<'_>,
     k: &Intrinsics,
-    lines: &[((f64, f64), (f64, f64))],
+    lines: &[PixelLine],
     band_px: usize,
     range: DepthRange,
     filter: Option<&SelfFilter>,
@@ -252,6 +255,63 @@ fn line_samples(
         .collect()
 }
 
+/// The profile lines of one frame, their arguments checked: [`Self::run`] extracts their
+/// samples ([`line_samples`]) and hands them to a function, both without the GIL.
+struct LineQuery<'py> {
+    depth: DepthArray<'py>,
+    k: Intrinsics,
+    lines: Vec<PixelLine>,
+    band_px: usize,
+    range: DepthRange,
+}
+
+impl<'py> LineQuery<'py> {
+    fn new(
+        depth: &Bound<'py, PyAny>,
+        intrinsics: IntrinsicsTuple,
+        lines: Vec<PixelLine>,
+        band_px: usize,
+        min_depth_m: f64,
+        max_depth_m: f64,
+    ) -> BindResult<Self> {
+        Ok(Self {
+            depth: DepthArray::extract(depth)?,
+            k: self::intrinsics(intrinsics)?,
+            lines,
+            band_px,
+            range: DepthRange {
+                min_m: min_depth_m,
+                max_m: max_depth_m,
+            },
+        })
+    }
+
+    /// `then(samples)` of the lines on the frame (`depth_scale` for raw units), arm pixels
+    /// dropped by the self-filter of `robot_capsules`.
+    fn run<R: Send>(
+        &self,
+        py: Python<'py>,
+        depth_scale: f64,
+        robot_capsules: Option<FilterArgs<'py>>,
+        then: impl FnOnce(Vec<Vec<[f64; 2]>>) -> Result<R, Error> + Send,
+    ) -> BindResult<R> {
+        let filter = robot_capsules.as_ref().map(self_filter).transpose()?;
+        let view = self.depth.view(depth_scale);
+        view.validate()?;
+        let (k, lines, band_px, range) = (&self.k, &self.lines, self.band_px, self.range);
+        Ok(py.detach(|| {
+            then(line_samples(
+                &view,
+                k,
+                lines,
+                band_px,
+                range,
+                filter.as_ref(),
+            )?)
+        })?)
+    }
+}
+
 /// The profile samples `(s, z)` (metres, camera frame; `s` along each line's stroke axis) of
 /// several lines on one frame, arm pixels dropped by one self-filter built once: what the
 /// replanner reads every camera frame, without fitting or posing anything.
@@ -264,22 +324,14 @@ fn py_profile_lines<'py>(
     depth: &Bound<'py, PyAny>,
     intrinsics: IntrinsicsTuple,
     depth_scale: f64,
-    lines: Vec<((f64, f64), (f64, f64))>,
+    lines: Vec<PixelLine>,
     band_px: usize,
     min_depth_m: f64,
     max_depth_m: f64,
     robot_capsules: Option<FilterArgs<'py>>,
 ) -> BindResult<Vec<Bound<'py, PyArray2<f64>>>> {
-    let k = self::intrinsics(intrinsics)?;
-    let filter = robot_capsules.as_ref().map(self_filter).transpose()?;
-    let range = DepthRange {
-        min_m: min_depth_m,
-        max_m: max_depth_m,
-    };
-    let depth = DepthArray::extract(depth)?;
-    let view = depth.view(depth_scale);
-    view.validate()?;
-    let samples = py.detach(|| line_samples(&view, &k, &lines, band_px, range, filter.as_ref()))?;
+    let lines = LineQuery::new(depth, intrinsics, lines, band_px, min_depth_m, max_depth_m)?;
+    let samples = lines.run(py, depth_scale, robot_capsules, Ok)?;
     Ok(samples
         .into_iter()
         .map(|v| {
@@ -305,7 +357,7 @@ fn py_profile_offset_fit<'py>(
     depth: &Bound<'py, PyAny>,
     intrinsics: IntrinsicsTuple,
     depth_scale: f64,
-    lines: Vec<((f64, f64), (f64, f64))>,
+    lines: Vec<PixelLine>,
     references: Vec<[f64; 4]>,
     s_mid_m: f64,
     band_px: usize,
@@ -324,17 +376,8 @@ fn py_profile_offset_fit<'py>(
         }
         .into());
     }
-    let k = self::intrinsics(intrinsics)?;
-    let filter = robot_capsules.as_ref().map(self_filter).transpose()?;
-    let range = DepthRange {
-        min_m: min_depth_m,
-        max_m: max_depth_m,
-    };
-    let depth = DepthArray::extract(depth)?;
-    let view = depth.view(depth_scale);
-    view.validate()?;
-    let (n, fit) = py.detach(|| -> Result<_, Error> {
-        let samples = line_samples(&view, &k, &lines, band_px, range, filter.as_ref())?;
+    let query = LineQuery::new(depth, intrinsics, lines, band_px, min_depth_m, max_depth_m)?;
+    let (n, fit) = query.run(py, depth_scale, robot_capsules, |samples| {
         let per_line: Vec<(&[[f64; 2]], [f64; 4])> = samples
             .iter()
             .zip(&references)
