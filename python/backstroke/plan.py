@@ -38,8 +38,8 @@ DEFAULT_MARGIN_M = 0.03
 #: spine's groove; the noise-scaled penalty keeps it stiff on a noisy frame (README).
 DEFAULT_KNOT_M = 0.01
 #: Relative weight of the surface's third-difference penalty at a residual scale of 1 mm
-#: (one D435 frame at 0.55 m); refits scale it with the residual scale to the power 2.5
-#: (floor: a hundredth) unless ``adaptive_penalty=False``.
+#: (one D435 frame at 0.55 m); refits scale it with the squared residual scale unless
+#: ``adaptive_penalty=False``.
 DEFAULT_PENALTY = 0.05
 #: The tightest bend of the back along the path the pad follows (m): a surface plan whose
 #: tool normal turns faster than a bend of this radius (19° within 10 mm of path) is refused
@@ -257,9 +257,9 @@ def plan_stroke(
     ``depth``: (H, W) uint16 raw units (× ``intrinsics.depth_scale``) or float metres; 0 and NaN
     are holes. ``method``: ``"surface"`` (default) fits the back within ``band_m`` across the
     path and ``margin_m`` beyond its ends as one smooth surface (B-spline, knots ``knot_m``
-    apart, third-difference ``penalty`` at a 1 mm residual scale, scaled with the residual
-    scale of each refit to the power 2.5 when ``adaptive_penalty``; robust to holes, flying
-    pixels, the wall, a hand or the arm) and places waypoints
+    apart, third-difference ``penalty`` at a 1 mm residual scale, scaled with the squared
+    residual scale of each refit when ``adaptive_penalty``; robust to holes, flying pixels,
+    the wall, a hand or the arm) and places waypoints
     every ``step_m`` of arc length along the path on it, the tool's z along the inward normal
     averaged over the pad (``pad_radius_m``), y along the path; ``via`` pixels make the path a
     smooth curve through them; a path along which the back bends more tightly than a radius

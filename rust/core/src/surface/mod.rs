@@ -14,7 +14,7 @@
 //!    B-spline (knots `knot_m` apart, third-difference penalty), fitted to the samples binned
 //!    into cells half a knot wide, with Tukey-biweight reweighting on a MAD scale. The
 //!    penalty scales with the noise: `penalty` is its weight at a 1 mm residual scale, and
-//!    every refit uses `penalty·(σ̂ / 1 mm)^2.5` with σ̂ the MAD of the previous fit's residuals
+//!    every refit uses `penalty·(σ̂ / 1 mm)²` with σ̂ the MAD of the previous fit's residuals
 //!    ([`noise_scaled_penalty`]): a stiffer surface for a noisy frame, a closer one for an
 //!    averaged or exact frame.
 //! 4. **Checks.** Too few inliers, a stretch along the path without inliers near it longer
@@ -50,12 +50,9 @@ const CAST_TOLERANCE_M: f64 = 1e-8;
 const BIN_KNOTS: f64 = 0.5;
 /// The residual scale at which the penalty weighs `SurfaceConfig::penalty` (metres).
 pub const PENALTY_REF_SCALE_M: f64 = 0.001;
-/// Floor of the penalty's scale factor: exact depth still gets a penalty, a hundredth of
-/// the 1 mm one (what a 0.1 mm residual scale gave under the former square law; kept, so a
-/// noise-free fit is the same as before).
-pub const PENALTY_MIN_FACTOR: f64 = 0.01;
-/// The power of the residual scale the penalty follows (see [`noise_scaled_penalty`]).
-pub const PENALTY_NOISE_EXPONENT: f64 = 2.5;
+/// Floor of the residual scale the penalty follows (metres): exact depth still gets a
+/// penalty (a tenth of a millimetre's).
+pub const PENALTY_MIN_SCALE_M: f64 = 0.0001;
 
 /// The buffers of one thread's fits, kept between fits: the band's ~20,000 samples fill
 /// half-megabyte arrays, which fresh allocations would page-fault in anew on every fit.
@@ -88,7 +85,7 @@ pub struct SurfaceConfig {
     /// Relative weight of the third-difference penalty at a residual scale of 1 mm (a
     /// single D435 frame at 0.55 m); the first fit uses it as is.
     pub penalty: f64,
-    /// Refits scale the penalty with the residual scale to the power 2.5 (see
+    /// Refits scale the penalty with the squared residual scale (see
     /// [`noise_scaled_penalty`]); false keeps `penalty` for every fit.
     pub adaptive_penalty: bool,
     /// Robust reweighting rounds after the first fit.
@@ -564,22 +561,17 @@ impl Surface {
 }
 
 /// The penalty of a refit whose previous fit left residuals of robust scale `mad_m`:
-/// `penalty·max((mad_m / 1 mm)^2.5, 0.01)` when `adaptive_penalty`, else `penalty`.
+/// `penalty·(max(mad_m, 0.1 mm) / 1 mm)²` when `adaptive_penalty`, else `penalty`.
 ///
 /// The data weights are sample counts, so the penalty relative to them must grow with the
-/// noise for the same trade-off (a smoothing spline's λ ∝ σ² is the Gaussian-prior rule):
-/// averaging N frames lowers σ and lets the surface follow the back's shoulder-blade edges
-/// and spine groove more closely, a noisier (farther) frame stiffens it. The power is 2.5,
-/// not 2 (README, "The back as a surface"): on 8 averaged frames the worst waypoints are
-/// the penalty's bias (the exact depth fitted at the 8-frame penalty has the same error),
-/// not noise; 2.5 lowers the 8-frame penalty by a third and leaves a single frame's
-/// (σ̂ ≈ 1.1 mm) within 10 %.
+/// noise variance for the same trade-off (a smoothing spline's λ ∝ σ²): averaging N frames
+/// divides σ² by N and lets the surface follow the back's shoulder-blade edges and spine
+/// groove more closely, a noisier (farther) frame stiffens it.
 ///
 /// ```
 /// use backstroke_core::surface::{noise_scaled_penalty, SurfaceConfig};
 /// let c = SurfaceConfig::default();
-/// assert!((noise_scaled_penalty(&c, 0.002) - 2f64.powf(2.5) * c.penalty).abs() < 1e-12);
-/// assert!((noise_scaled_penalty(&c, 0.0) - 0.01 * c.penalty).abs() < 1e-15);
+/// assert!((noise_scaled_penalty(&c, 0.002) - 4.0 * c.penalty).abs() < 1e-12);
 /// ```
 pub fn noise_scaled_penalty(config: &SurfaceConfig, mad_m: f64) -> f64 {
     scaled_penalty(config.penalty, config.adaptive_penalty, mad_m)
@@ -590,8 +582,8 @@ fn scaled_penalty(penalty: f64, adaptive: bool, mad_m: f64) -> f64 {
     if !adaptive || !mad_m.is_finite() {
         return penalty;
     }
-    let r = mad_m.max(0.0) / PENALTY_REF_SCALE_M;
-    penalty * r.powf(PENALTY_NOISE_EXPONENT).max(PENALTY_MIN_FACTOR)
+    let r = mad_m.max(PENALTY_MIN_SCALE_M) / PENALTY_REF_SCALE_M;
+    penalty * r * r
 }
 
 /// Whether lattice column `jj` (of `2·half + 1`) lies in the inner half of the band.

@@ -175,7 +175,7 @@ pub(super) struct Robust<'a> {
     pub bins: &'a Bins,
     pub axes: (Axis, Axis),
     pub penalty: f64,
-    /// Refits scale `penalty` with the residuals' scale ([`super::noise_scaled_penalty`]).
+    /// Refits scale `penalty` with the residuals' variance ([`super::noise_scaled_penalty`]).
     pub adaptive_penalty: bool,
     /// Valid samples (the MAD's stride is over every sample, `n_valid / MAD_SAMPLES`).
     pub n_valid: usize,
