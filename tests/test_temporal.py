@@ -66,10 +66,7 @@ def test_the_filtered_frame_plans_a_closer_surface() -> None:
         c = np.sum(p.normals_camera * back.normal(w[:, 0], w[:, 1]), axis=1)
         return float(np.degrees(np.arccos(np.clip(c, -1, 1))).mean())
 
-    # The averaged frame's lower residual scale lowers its penalty (σ̂^2.5): on this smooth back
-    # part of the gain goes into following the back more closely rather than into less noise,
-    # so the mean error falls by a quarter (0.344° → 0.266°; with σ̂² it fell by a third).
-    assert err(temporal_filter(frames, K)) < 0.8 * err(frames[0])
+    assert err(temporal_filter(frames, K)) < 0.7 * err(frames[0])
 
 
 @pytest.mark.parametrize(
