@@ -148,14 +148,9 @@ def _displaced_m(depth: np.ndarray, rp: Replanner, a_m: float, b: float) -> np.n
     return np.where(np.isfinite(z), z, 0.0).astype(np.float32)
 
 
-def test_surface_replanner_follows_a_known_offset_and_slope(rig) -> None:  # type: ignore[no-untyped-def]
-    """The reference surface plan, displaced by the fitted offset and slope, is the surface
-    plan of the displaced back: waypoints to 0.3 mm, tool axes to 0.25° (a fresh surface fit
-    of the same back offset by 4 mm, b = 0, itself moves the normals by 0.16° noise-free,
-    0.34° with D435 noise: the figure is the fits' spread, not the update's)."""
-    from backstroke import plan_stroke
-
-    scene, data, _, cubic, _, q0 = rig
+def _noise_free_replanner(rig, config: ReplanConfig):  # type: ignore[no-untyped-def]
+    """A replanner of the rig's stroke with ``config``, and a noise-free frame of its scene."""
+    scene, data, _, cubic, _, _ = rig
     cam = DepthCamera.of_scene(scene, noise=None)
     frame = cam.capture(data, seed=0)
     cam.close()
@@ -165,9 +160,21 @@ def test_surface_replanner_follows_a_known_offset_and_slope(rig) -> None:  # typ
         cubic.robot,
         cubic.start_px,
         cubic.end_px,
-        ReplanConfig(speed_mps=0.085),
+        config,
         arm_shapes=cubic.shapes,
     )
+    return rp, frame
+
+
+def test_surface_replanner_follows_a_known_offset_and_slope(rig) -> None:  # type: ignore[no-untyped-def]
+    """The reference surface plan, displaced by the fitted offset and slope, is the surface
+    plan of the displaced back: waypoints to 0.3 mm, tool axes to 0.25° (a fresh surface fit
+    of the same back offset by 4 mm, b = 0, itself moves the normals by 0.16° noise-free,
+    0.34° with D435 noise: the figure is the fits' spread, not the update's)."""
+    from backstroke import plan_stroke
+
+    scene, data, _, cubic, _, q0 = rig
+    rp, frame = _noise_free_replanner(rig, ReplanConfig(speed_mps=0.085))
     assert rp.config.method == "surface"
     plan = rp.reference(frame.depth, 0.0)
     assert plan.method == "surface"
@@ -234,18 +241,7 @@ def test_core_surface_path_equals_the_numpy_path(rig) -> None:  # type: ignore[n
     displacement, ``surface_path_poses``, ``ik_path``, ``resample_within_limits``) to 1e-12,
     refuses a law it cannot follow as None, and a bad reference with an InputError."""
     scene, data, _, cubic, _, q0 = rig
-    cam = DepthCamera.of_scene(scene, noise=None)
-    frame = cam.capture(data, seed=0)
-    cam.close()
-    rp = Replanner(
-        scene.intrinsics(),
-        scene.T_base_camera,
-        cubic.robot,
-        cubic.start_px,
-        cubic.end_px,
-        ReplanConfig(speed_mps=0.085, press_depth_m=0.005),
-        arm_shapes=cubic.shapes,
-    )
+    rp, frame = _noise_free_replanner(rig, ReplanConfig(speed_mps=0.085, press_depth_m=0.005))
     plan = rp.reference(frame.depth, 0.0)
     rp.begin(0.0, q0)
     assert len(rp._reference_path()) == len(plan.s_m)  # noqa: SLF001
