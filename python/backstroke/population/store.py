@@ -3,10 +3,10 @@
 ``population.csv`` gets one line per row the moment its task finishes (flushed and fsynced), so
 a killed sweep loses at most the tasks that were running; ``population.json`` is rewritten
 (atomically) after every task; ``sweep.json`` records the seed, the stroke count, the body
-family, the bodies' Loop subdivisions and the physics sessions' contact force (``force_n``,
-null: position only, and always null in geometric mode) the rows were measured with (a
-directory from before these were recorded measured raw meshes, 0, position-only, null), and a
-resume with other values is refused. At the end of a
+family and the bodies' Loop subdivisions the rows were measured with, and — written with the
+first physics rows, never by a geometric run — the physics sessions' contact force (``force_n``,
+null: position only); a directory from before these were recorded measured raw meshes (0) and
+position-only physics rows (null). A resume with other values is refused. At the end of a
 run both files are rewritten sorted (bodies in index order, the mannequin first), so the same
 sweep gives the same files whichever executor ran it and in which order tasks finished. Floats
 are written with full precision (``repr``): a resumed sweep's numbers equal a fresh one's exactly.
