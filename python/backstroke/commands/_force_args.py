@@ -32,15 +32,16 @@ def add_force_args(
         metavar="F",
         help="pressing force to hold along the normal (N, default 2.0)",
     )
+    ceiling_n = ForceLoopConfig.setpoint_ceiling_n
     if not ceiling:
-        p.set_defaults(force_setpoint_ceiling_n=ForceLoopConfig.setpoint_ceiling_n)
+        p.set_defaults(force_setpoint_ceiling_n=ceiling_n)
     else:
         g.add_argument(
             "--force-setpoint-ceiling-n",
             type=_args.positive_float,
-            default=5.0,
+            default=ceiling_n,
             metavar="F",
-            help="refuse a set point above this (N, default 5)",
+            help=f"refuse a set point above this (N, default {ceiling_n:g})",
         )
     if tissue:
         g.add_argument(
