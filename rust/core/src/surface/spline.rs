@@ -114,6 +114,24 @@ impl HeightField {
     }
 }
 
+/// Pivot rows per block of the Cholesky factorisation.
+const PIVOTS: usize = 4;
+
+/// `x ← (…(x − c₀·v₀) − c₁·v₁)… − c_{P−1}·v_{P−1}` elementwise over `x` (each `vs[q]` at
+/// least as long).
+#[inline(always)]
+fn fused<const P: usize>(x: &mut [f64], c: &[f64; P], vs: &[&[f64]; P]) {
+    let len = x.len();
+    let vs: [&[f64]; P] = std::array::from_fn(|q| &vs[q][..len]);
+    for j in 0..len {
+        let mut v = x[j];
+        for q in 0..P {
+            v -= c[q] * vs[q][j];
+        }
+        x[j] = v;
+    }
+}
+
 /// Weighted samples binned for a fit: `(a, b, h, weight)`.
 pub type Sample = [f64; 4];
 
@@ -146,26 +164,59 @@ impl<'m> Banded<'m> {
     }
 
     /// In-place Cholesky `A = Uᵀ U` (U upper, stored in the band); false if not positive.
+    ///
+    /// Right-looking, [`PIVOTS`] pivot rows at a time: the block's rows are finished one
+    /// after the other, then every trailing row takes the block's rank-1 updates in one pass,
+    /// each element `x ← (…(x − u₀v₀) − u₁v₁)…` in pivot order — the operations, in the
+    /// order, of one pivot at a time (a row whose multiplier is exactly 0 skips that pivot,
+    /// as before), so the same factor to the bit with a fraction of the memory traffic.
     #[inline(always)]
     fn factor(&mut self) -> bool {
-        let (n, bw, w) = (self.n, self.bw, self.bw + 1);
-        for k in 0..n {
-            let row = k * w;
+        let mut k = 0;
+        while k < self.n {
+            let p = PIVOTS.min(self.n - k);
+            let ok = if p == PIVOTS {
+                self.factor_block::<PIVOTS>(k)
+            } else {
+                self.factor_block_tail(k, p)
+            };
+            if !ok {
+                return false;
+            }
+            k += p;
+        }
+        true
+    }
+
+    /// Off-diagonal entries of U's row `k` (columns `k+1..=min(k+bw, n−1)`).
+    #[inline(always)]
+    fn row_len(&self, k: usize) -> usize {
+        (k + self.bw).min(self.n - 1) - k
+    }
+
+    /// Finishes pivot rows `k..k+p` (each row's square root and division, then its update of
+    /// the block's later rows); false if a pivot is not positive.
+    #[inline(always)]
+    fn finish_block_rows(&mut self, k: usize, p: usize) -> bool {
+        let w = self.bw + 1;
+        for q in 0..p {
+            let kq = k + q;
+            let row = kq * w;
             let d = self.m[row];
             if d.is_nan() || d <= 0.0 || d.is_infinite() {
                 return false;
             }
             let d = d.sqrt();
             self.m[row] = d;
-            // Off-diagonals of row k: columns k+1..=last.
-            let len = (k + bw).min(n - 1) - k;
+            let len = self.row_len(kq);
             let (head, tail) = self.m.split_at_mut(row + w);
             let urow = &mut head[row + 1..row + 1 + len];
             for x in urow.iter_mut() {
                 *x /= d;
             }
-            // Update the trailing rows r = k+1+off, columns r..=last.
-            for (off, &urk) in urow.iter().enumerate() {
+            // The block's later rows k+q+1+off (off < p−q−1).
+            for off in 0..(p - q - 1).min(len) {
+                let urk = urow[off];
                 if urk == 0.0 {
                     continue;
                 }
@@ -176,6 +227,66 @@ impl<'m> Banded<'m> {
             }
         }
         true
+    }
+
+    /// Pivot rows `k..k+P` and their update of the trailing rows.
+    #[inline(always)]
+    fn factor_block<const P: usize>(&mut self, k: usize) -> bool {
+        if !self.finish_block_rows(k, P) {
+            return false;
+        }
+        let (n, w) = (self.n, self.bw + 1);
+        let lens: [usize; P] = std::array::from_fn(|q| self.row_len(k + q));
+        let (head, tail) = self.m.split_at_mut((k + P) * w);
+        let urows: [&[f64]; P] = std::array::from_fn(|q| {
+            let row = (k + q) * w;
+            &head[row + 1..row + 1 + lens[q]]
+        });
+        let last_row = (k + P - 1 + self.bw).min(n - 1);
+        for r in k + P..=last_row {
+            // Row r in pivot q's row: offset r − (k+q) − 1, present if below its length.
+            let offs: [usize; P] = std::array::from_fn(|q| r - (k + q) - 1);
+            let dst_all = &mut tail[(r - k - P) * w..(r - k - P) * w + w];
+            let all = (0..P).all(|q| offs[q] < lens[q] && urows[q][offs[q]] != 0.0);
+            if all {
+                let c: [f64; P] = std::array::from_fn(|q| urows[q][offs[q]]);
+                let vs: [&[f64]; P] = std::array::from_fn(|q| &urows[q][offs[q]..]);
+                // Columns every pivot reaches (pivot 0's), then the later pivots' extra ones.
+                let common = lens[0] - offs[0];
+                fused::<P>(&mut dst_all[..common], &c, &vs);
+                let most = lens[P - 1] - offs[P - 1];
+                for j in common..most {
+                    let mut x = dst_all[j];
+                    for q in 1..P {
+                        if j < lens[q] - offs[q] {
+                            x -= c[q] * vs[q][j];
+                        }
+                    }
+                    dst_all[j] = x;
+                }
+            } else {
+                for q in 0..P {
+                    if offs[q] >= lens[q] {
+                        continue;
+                    }
+                    let urk = urows[q][offs[q]];
+                    if urk == 0.0 {
+                        continue;
+                    }
+                    let v = &urows[q][offs[q]..];
+                    for (x, &u) in dst_all[..lens[q] - offs[q]].iter_mut().zip(v) {
+                        *x -= urk * u;
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// The last `p < PIVOTS` pivot rows (nothing trails them but the block itself).
+    fn factor_block_tail(&mut self, k: usize, p: usize) -> bool {
+        debug_assert_eq!(k + p, self.n);
+        self.finish_block_rows(k, p)
     }
 
     /// Solves `Uᵀ U x = rhs` in place.
@@ -393,6 +504,86 @@ mod tests {
         for (a, b) in x.iter().zip(want) {
             assert!((a - b).abs() < 1e-12);
         }
+    }
+
+    /// The factorisation one pivot at a time (the blocked one must match it to the bit).
+    fn factor_one_pivot_at_a_time(m: &mut Banded) -> bool {
+        let (n, bw, w) = (m.n, m.bw, m.bw + 1);
+        for k in 0..n {
+            let row = k * w;
+            let d = m.m[row];
+            if d.is_nan() || d <= 0.0 || d.is_infinite() {
+                return false;
+            }
+            let d = d.sqrt();
+            m.m[row] = d;
+            let len = (k + bw).min(n - 1) - k;
+            let (head, tail) = m.m.split_at_mut(row + w);
+            let urow = &mut head[row + 1..row + 1 + len];
+            for x in urow.iter_mut() {
+                *x /= d;
+            }
+            for (off, &urk) in urow.iter().enumerate() {
+                if urk == 0.0 {
+                    continue;
+                }
+                let dst = &mut tail[off * w..off * w + (len - off)];
+                for (x, &u) in dst.iter_mut().zip(&urow[off..]) {
+                    *x -= urk * u;
+                }
+            }
+        }
+        true
+    }
+
+    #[test]
+    fn the_blocked_factor_is_the_one_pivot_factor_to_the_bit() {
+        // Diagonally dominant band matrices with exact zeros (and negative zeros) among the
+        // off-diagonals, every size mod the block and bandwidths below and above it.
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in 1..=23 {
+            for bw in [1, 2, 3, 4, 5, 7, 11] {
+                let (mut a, mut b) = (Vec::new(), Vec::new());
+                let mut ma = Banded::new(n, bw, &mut a);
+                for r in 0..n {
+                    for c in r..(r + bw + 1).min(n) {
+                        let x = next();
+                        let v = if c == r {
+                            2.0 * bw as f64 + x
+                        } else if x < 0.2 {
+                            0.0
+                        } else if x < 0.25 {
+                            -0.0
+                        } else {
+                            x - 0.6
+                        };
+                        ma.add(r, c, v);
+                    }
+                }
+                let mut mb = Banded::new(n, bw, &mut b);
+                mb.m.copy_from_slice(ma.m);
+                assert!(ma.factor());
+                assert!(factor_one_pivot_at_a_time(&mut mb));
+                let bits = |m: &Banded| m.m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&ma), bits(&mb), "n {n}, bw {bw}");
+            }
+        }
+        // A matrix that is not positive definite is refused by both.
+        let mut buf = Vec::new();
+        let mut m = Banded::new(6, 2, &mut buf);
+        for k in 0..6 {
+            m.add(k, k, 1.0);
+            if k + 1 < 6 {
+                m.add(k, k + 1, 2.0);
+            }
+        }
+        assert!(!m.factor());
     }
 
     #[test]
