@@ -286,11 +286,11 @@ impl Regions {
             }
         }
         // Every pointer goes to a smaller index, already numbered: in place, in order. The
-        // moments of the current run of one region are summed in registers.
+        // moments and counts of the current run of one region are summed in registers.
         let mut label = parent;
-        let (mut size, mut near, mut moments) = (Vec::new(), Vec::new(), Vec::<Moments>::new());
+        let (mut near, mut moments) = (Vec::new(), Vec::<Moments>::new());
         let near_col: Vec<usize> = (0..nj).map(|jj| lattice.is_near(jj) as usize).collect();
-        let (mut run_label, mut run) = (NO_REGION, Moments::default());
+        let (mut run_label, mut run, mut run_near) = (NO_REGION, Moments::default(), 0);
         for i in 0..ni {
             for (jj, &is_near) in near_col.iter().enumerate() {
                 let k = i * nj + jj;
@@ -299,22 +299,21 @@ impl Regions {
                     continue;
                 }
                 let l = if up as usize == k {
-                    size.push(0);
                     near.push(0);
                     moments.push(Moments::default());
-                    (size.len() - 1) as u32
+                    (moments.len() - 1) as u32
                 } else {
                     label[up as usize]
                 };
                 label[k] = l;
-                size[l as usize] += 1;
-                near[l as usize] += is_near;
                 if l != run_label {
                     if run_label != NO_REGION {
                         moments[run_label as usize].merge(&run);
+                        near[run_label as usize] += run_near;
                     }
-                    (run_label, run) = (l, Moments::default());
+                    (run_label, run, run_near) = (l, Moments::default(), 0);
                 }
+                run_near += is_near;
                 let q = p[k];
                 run.add([
                     q[0] - reference[0],
@@ -325,7 +324,9 @@ impl Regions {
         }
         if run_label != NO_REGION {
             moments[run_label as usize].merge(&run);
+            near[run_label as usize] += run_near;
         }
+        let size = moments.iter().map(|m| m.n).collect();
         Self {
             label,
             size,

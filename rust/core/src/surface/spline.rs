@@ -368,43 +368,7 @@ fn fit_impl(
     let mut normal = Banded::new(n, bw, band);
     let mut rhs = vec![0.0; n];
     let mut total_w = 0.0;
-    // Sample (ia, ib) touches coefficients base + r·nb + c (r, c < 4); pair (r1 c1, r2 c2)
-    // lands in row base + r1·nb + c1 at band offset (r2 − r1)·nb + c2 − c1, so each
-    // (r1 c1, r2 > r1) pair of rows is four consecutive band entries.
-    let w1 = bw + 1;
-    let mut val = [[0.0f64; 4]; 4];
-    for &[sa, sb, h, w] in samples {
-        if w <= 0.0 {
-            continue;
-        }
-        total_w += w;
-        let (ia, ba, _) = a.eval(sa);
-        let (ib, bb, _) = b.eval(sb);
-        for r in 0..4 {
-            for c in 0..4 {
-                val[r][c] = ba[r] * bb[c];
-            }
-        }
-        let base = ia * nb + ib;
-        for r1 in 0..4 {
-            for c1 in 0..4 {
-                let wp = w * val[r1][c1];
-                let ip = base + r1 * nb + c1;
-                rhs[ip] += wp * h;
-                let row = &mut normal.m[ip * w1..ip * w1 + w1];
-                for c2 in c1..4 {
-                    row[c2 - c1] += wp * val[r1][c2];
-                }
-                for (r2, v) in val.iter().enumerate().skip(r1 + 1) {
-                    let off = (r2 - r1) * nb - c1;
-                    let dst: &mut [f64; 4] = (&mut row[off..off + 4]).try_into().expect("4");
-                    for (d, &x) in dst.iter_mut().zip(v) {
-                        *d += wp * x;
-                    }
-                }
-            }
-        }
-    }
+    assemble(a, b, samples, normal.m, &mut rhs, &mut total_w);
     if total_w <= 0.0 {
         return Err(Error::DegenerateFit {
             reason: "no weighted depth samples left for the surface".into(),
@@ -450,6 +414,107 @@ fn fit_impl(
         });
     }
     Ok(HeightField { a, b, coef: rhs })
+}
+
+/// One data sample's B-spline products: first coefficient `base` (`ia·nb + ib`), height,
+/// `B_r(a)·B_c(b)`, and those times the weight.
+struct Touch {
+    base: usize,
+    h: f64,
+    val: [[f64; 4]; 4],
+    wval: [[f64; 4]; 4],
+}
+
+/// Adds the weighted samples' normal equations (the band `m`, half-width `3·nb + 3`, and
+/// `rhs`) and their weights to `total_w`, in sample order.
+///
+/// Sample (ia, ib) touches coefficients base + r·nb + c (r, c < 4); pair (r1 c1, r2 c2)
+/// lands in row base + r1·nb + c1 at band offset (r2 − r1)·nb + c2 − c1, so each
+/// (r1 c1, r2 > r1) pair of rows is four consecutive band entries. Two consecutive samples
+/// with the same first coefficient (the two cells of one knot interval's row, next to each
+/// other in cell order) are added in one pass: `x ← (x + s₁) + s₂`, the sums of one sample
+/// after the other.
+#[inline(always)]
+fn assemble(
+    a: Axis,
+    b: Axis,
+    samples: &[Sample],
+    m: &mut [f64],
+    rhs: &mut [f64],
+    total_w: &mut f64,
+) {
+    let nb = b.len();
+    let w1 = 3 * nb + 4;
+    let mut pending: Option<Touch> = None;
+    for &[sa, sb, h, w] in samples {
+        if w <= 0.0 {
+            continue;
+        }
+        *total_w += w;
+        let (ia, ba, _) = a.eval(sa);
+        let (ib, bb, _) = b.eval(sb);
+        let val: [[f64; 4]; 4] = std::array::from_fn(|r| std::array::from_fn(|c| ba[r] * bb[c]));
+        let wval = val.map(|row| row.map(|v| w * v));
+        let t = Touch {
+            base: ia * nb + ib,
+            h,
+            val,
+            wval,
+        };
+        match pending.take() {
+            None => pending = Some(t),
+            Some(p) if p.base == t.base => add_touches(m, rhs, nb, w1, [&p, &t]),
+            Some(p) => {
+                add_touches(m, rhs, nb, w1, [&p]);
+                pending = Some(t);
+            }
+        }
+    }
+    if let Some(p) = pending {
+        add_touches(m, rhs, nb, w1, [&p]);
+    }
+}
+
+/// Adds samples sharing one first coefficient, in order (see [`assemble`]).
+#[inline(always)]
+fn add_touches<const S: usize>(
+    m: &mut [f64],
+    rhs: &mut [f64],
+    nb: usize,
+    w1: usize,
+    ts: [&Touch; S],
+) {
+    let base = ts[0].base;
+    for r1 in 0..4 {
+        for c1 in 0..4 {
+            let ip = base + r1 * nb + c1;
+            let mut x = rhs[ip];
+            for t in ts {
+                x += t.wval[r1][c1] * t.h;
+            }
+            rhs[ip] = x;
+            let row = &mut m[ip * w1..ip * w1 + w1];
+            for c2 in c1..4 {
+                let mut x = row[c2 - c1];
+                for t in ts {
+                    x += t.wval[r1][c1] * t.val[r1][c2];
+                }
+                row[c2 - c1] = x;
+            }
+            for r2 in r1 + 1..4 {
+                let off = (r2 - r1) * nb - c1;
+                let dst: &mut [f64; 4] = (&mut row[off..off + 4]).try_into().expect("4");
+                let mut d = *dst;
+                for t in ts {
+                    let wp = t.wval[r1][c1];
+                    for (x, &v) in d.iter_mut().zip(&t.val[r2]) {
+                        *x += wp * v;
+                    }
+                }
+                *dst = d;
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -584,6 +649,53 @@ mod tests {
             }
         }
         assert!(!m.factor());
+    }
+
+    #[test]
+    fn pairs_of_samples_assemble_as_one_after_the_other() {
+        // The normal equations one sample at a time, as the fit assembled them before pairs.
+        let (a, b) = (
+            Axis::covering(-0.1, 0.1, 0.02),
+            Axis::covering(-0.04, 0.04, 0.02),
+        );
+        let nb = b.len();
+        let (n, w1) = (a.len() * nb, 3 * nb + 4);
+        let mut samples = grid_samples(|a, b| 0.5 + 0.3 * a * a - b);
+        samples.retain(|s| s[0] < 0.1 && s[1] < 0.04);
+        for (i, s) in samples.iter_mut().enumerate() {
+            s[3] = [1.0, 0.25, 0.0, 3.5, -1.0][i % 5];
+        }
+        let (mut want_m, mut want_rhs, mut want_w) = (vec![0.0; n * w1], vec![0.0; n], 0.0);
+        for &[sa, sb, h, w] in &samples {
+            if w <= 0.0 {
+                continue;
+            }
+            want_w += w;
+            let (ia, ba, _) = a.eval(sa);
+            let (ib, bb, _) = b.eval(sb);
+            let base = ia * nb + ib;
+            for r1 in 0..4 {
+                for c1 in 0..4 {
+                    let wp = w * (ba[r1] * bb[c1]);
+                    let ip = base + r1 * nb + c1;
+                    want_rhs[ip] += wp * h;
+                    for r2 in r1..4 {
+                        for c2 in 0..4 {
+                            if r2 > r1 || c2 >= c1 {
+                                let off = (r2 - r1) * nb + c2 - c1;
+                                want_m[ip * w1 + off] += wp * (ba[r2] * bb[c2]);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let (mut m, mut rhs, mut total_w) = (vec![0.0; n * w1], vec![0.0; n], 0.0);
+        assemble(a, b, &samples, &mut m, &mut rhs, &mut total_w);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&m), bits(&want_m));
+        assert_eq!(bits(&rhs), bits(&want_rhs));
+        assert_eq!(total_w.to_bits(), want_w.to_bits());
     }
 
     #[test]
