@@ -60,11 +60,12 @@ impl<'a, 'd> Sampler<'a, 'd> {
     #[inline(always)]
     fn sample(&self, u: f64, v: f64, z_at: &impl Fn(usize, usize) -> f64) -> Option<[f64; 3]> {
         // Nearest pixel; the cast truncates, which is rounding for u, v > −0.5 (and avoids a
-        // libm call per pixel). NaN fails the test.
+        // libm call per pixel). NaN fails the test. Through i64 (the cheaper conversion):
+        // the same index below 2⁶³, and beyond it one the image does not hold either way.
         if !(u > -0.5 && v > -0.5) {
             return None;
         }
-        let (iu, iv) = ((u + 0.5) as usize, (v + 0.5) as usize);
+        let (iu, iv) = ((u + 0.5) as i64 as usize, (v + 0.5) as i64 as usize);
         if iu >= self.ray_x.len() || iv >= self.ray_y.len() {
             return None;
         }

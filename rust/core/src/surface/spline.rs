@@ -74,7 +74,8 @@ impl Axis {
     pub(super) fn eval(&self, x: f64) -> (usize, [f64; 4], [f64; 4]) {
         let inv = self.inv_knot;
         let t = ((x - self.origin_m) * inv).clamp(0.0, self.intervals as f64);
-        let i = (t as usize).min(self.intervals - 1);
+        // `t` lies in [0, intervals] (or is NaN: 0 either way): i64 is the cheaper conversion.
+        let i = (t as i64 as usize).min(self.intervals - 1);
         let (b, d) = basis(t - i as f64);
         (i, b, [d[0] * inv, d[1] * inv, d[2] * inv, d[3] * inv])
     }
