@@ -69,10 +69,10 @@ impl Bins {
     pub(super) fn cell(&self, q: &[f64; 3]) -> u32 {
         // Truncating a non-negative value is its floor (and `max` maps NaN to 0); through i64
         // (the cheaper conversion), the same cell after the `min`.
-        let ia = ((((q[0] - self.origin[0]) * self.inv_size).max(0.0) as i64 as usize)
-            .min(self.n[0] - 1));
-        let ib = ((((q[1] - self.origin[1]) * self.inv_size).max(0.0) as i64 as usize)
-            .min(self.n[1] - 1));
+        let ia =
+            (((q[0] - self.origin[0]) * self.inv_size).max(0.0) as i64 as usize).min(self.n[0] - 1);
+        let ib =
+            (((q[1] - self.origin[1]) * self.inv_size).max(0.0) as i64 as usize).min(self.n[1] - 1);
         (ia * self.n[1] + ib) as u32
     }
 

@@ -653,6 +653,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)] // the reference loops, as the fit had them
     fn pairs_of_samples_assemble_as_one_after_the_other() {
         // The normal equations one sample at a time, as the fit assembled them before pairs.
         let (a, b) = (
