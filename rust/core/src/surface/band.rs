@@ -256,8 +256,14 @@ impl Regions {
         let (ni, nj) = (lattice.ni, lattice.nj);
         let p = &lattice.p;
         // spread(min(z, z')) = max(JUMP_M, stride·min(z, z')·tan 80° / f); a hole's NaN fails.
+        // `z` is a valid (positive) depth: the comparisons below are `min` and `max` exactly
+        // (a NaN `zm` picks `z`, as `min` does), without their NaN handling.
         let slope = stride * INCIDENCE_TAN / f;
-        let joined = |z: f64, zm: f64| (zm - z).abs() <= JUMP_M.max(slope * z.min(zm));
+        let joined = |z: f64, zm: f64| {
+            let lo = if zm < z { zm } else { z };
+            let s = slope * lo;
+            (zm - z).abs() <= if s > JUMP_M { s } else { JUMP_M }
+        };
         let mut parent = storage;
         parent.clear();
         parent.resize(p.len(), NO_REGION);
