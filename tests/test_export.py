@@ -218,6 +218,7 @@ def test_cli_sample_trajectory(tmp_path: Path, capsys) -> None:  # type: ignore[
         "100",
     )
     assert code == 0, err
+    assert "(100 points/s, 10 ms apart)" in err, err
     csv_traj = read_trajectory(tmp_path / "t.csv")
     assert np.all(np.diff(csv_traj.time_from_start_ns)[:-1] == 10_000_000)
     assert csv_traj.duration_s < traj.duration_s
@@ -230,6 +231,10 @@ def test_cli_sample_trajectory(tmp_path: Path, capsys) -> None:  # type: ignore[
         (["--sample", "--ik", "--trajectory", "t.txt"], ".yaml, .yml, .json or .csv"),
         (["--sample", "--ik", "--speed", "slow"], "--speed only applies with --trajectory"),
         (["--sample", "--ik", "--trajectory", "t.yaml", "--speed", "fast"], "--speed"),
+        (
+            ["--sample", "--ik", "--trajectory", "t.csv", "--trajectory-rate-hz", "600"],
+            "above the trajectory's servo rate (500 Hz)",
+        ),
     ],
 )
 def test_cli_refusals(tmp_path: Path, capsys, args: list[str], message: str) -> None:  # type: ignore[no-untyped-def]

@@ -227,3 +227,31 @@ def test_a_path_looping_over_the_wall_is_refused_as_too_large_not_solved_for_min
     # solve ran for minutes)
     with pytest.raises(InputError, match=r"B-spline coefficients at knot_m = 0.01 m, more than"):
         plan_stroke(depth, K, (76.3, 467.5), (100.0, 100.0), via=[(554.3, 476.3)], band_m=0.057)
+
+
+@pytest.mark.parametrize("method", ["surface", "cubic"])
+def test_a_frame_in_the_wrong_unit_is_refused_naming_the_unit(depth, method) -> None:  # type: ignore[no-untyped-def]
+    start, end = _px(0.03, -0.12), _px(0.03, 0.12)
+    metres = np.asarray(depth, dtype=np.float32) * np.float32(K.depth_scale)
+    with pytest.raises(InputError, match="read farther .*is the frame in millimetres"):
+        plan_stroke(metres * 1000, K, start, end, method=method)
+    raw = np.asarray(depth, dtype=np.uint16) // 10  # a 0.1 mm scale would be right for it
+    with pytest.raises(InputError, match="read nearer .*is depth_scale right"):
+        plan_stroke(raw, K, start, end, method=method)
+    # In metres it plans; a frame of holes is a fit problem, not a unit one.
+    assert len(plan_stroke(metres, K, start, end, method=method)) > 100
+    with pytest.raises(backstroke.FitError, match="valid depth samples"):
+        plan_stroke(np.zeros_like(metres), K, start, end, method=method)
+
+
+def test_cli_names_a_millimetre_float_frame(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sample = backstroke.load_sample()
+    sample.intrinsics.save(tmp_path / "cam.json")
+    mm = np.asarray(sample.depth, dtype=np.float32) * np.float32(
+        sample.intrinsics.depth_scale * 1000
+    )
+    np.save(tmp_path / "depth_mm.npy", mm)
+    args = ["plan", str(tmp_path / "depth_mm.npy"), "--intrinsics", str(tmp_path / "cam.json")]
+    _refused(capsys, [*args, "--start", "456,111", "--end", "456,315"], "millimetres")

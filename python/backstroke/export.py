@@ -124,13 +124,21 @@ class ExportedTrajectory:
         cls, traj: Any, joint_names: tuple[str, ...], rate_hz: float | None = None
     ) -> ExportedTrajectory:
         """From a :class:`~backstroke.sim.timing.JointTrajectory` (times from its start),
-        every sample or, with ``rate_hz``, every k-th (k = round(1 / (rate_hz · dt))), the last
-        sample always kept."""
+        every sample or, with ``rate_hz``, every k-th (k = round(1 / (rate_hz · dt)): the
+        points are the servo's own samples, so the rate is 1 / (k · dt), the nearest such to
+        ``rate_hz``; above the servo rate 1 / dt it is refused), the last sample always kept."""
         n = len(traj)
         step = 1
         if rate_hz is not None:
             if not (math.isfinite(rate_hz) and rate_hz > 0):
                 raise InputError(f"rate_hz must be > 0, got {rate_hz!r}")
+            servo_hz = 1.0 / traj.dt_s
+            if rate_hz > servo_hz * (1.0 + 1e-9):
+                raise InputError(
+                    f"rate_hz = {rate_hz:g} is above the trajectory's servo rate "
+                    f"({servo_hz:g} Hz): the export takes the servo's samples, it does not "
+                    "invent points between them"
+                )
             step = max(1, int(round(1.0 / (rate_hz * traj.dt_s))))
         idx = np.arange(0, n, step)
         if idx[-1] != n - 1:

@@ -159,8 +159,9 @@ def add_parser(sub: Any) -> None:
         "--trajectory-rate-hz",
         type=_args.positive_float,
         metavar="HZ",
-        help="points per second in the export (default 500, the servo rate; 20-50 keeps the "
-        "YAML small enough for `ros2 topic pub`)",
+        help="points per second in the export (default 500, the servo rate, also the most; "
+        "the nearest rate 500/k is taken and said; 20-50 keeps the YAML small enough for "
+        "`ros2 topic pub`)",
     )
     from . import _viz_args
 
@@ -344,8 +345,12 @@ def run(args: argparse.Namespace) -> int:
         write_trajectory(traj, args.trajectory, arm)
         cruise = traj.cruise_speed_mps or speed
         slower = f" (joint limits; {speed * 100:.1f} asked)" if cruise < speed * 0.999 else ""
+        rate = ""
+        if args.trajectory_rate_hz is not None and len(traj) > 1:
+            step_s = float(traj.time_from_start_ns[1] - traj.time_from_start_ns[0]) * 1e-9
+            rate = f" ({1.0 / step_s:g} points/s, {step_s * 1e3:g} ms apart)"
         print(
-            f"wrote {args.trajectory}: {len(traj)} points over {traj.duration_s:.3f} s, "
+            f"wrote {args.trajectory}: {len(traj)} points{rate} over {traj.duration_s:.3f} s, "
             f"cruising at {cruise * 100:.2f} cm/s{slower}, within the URDF's limits",
             file=sys.stderr,
         )

@@ -222,6 +222,71 @@ impl DepthView<'_> {
     }
 }
 
+/// Why a path found (almost) no valid depth, when the reason is the frame's unit: among the
+/// pixels nearest `pixels` (u, v; those outside the image skipped), the readings that are not
+/// holes but lie outside `range`. When at least half of all sampled pixels read outside it,
+/// on one side, the error naming that side and a unit to check; otherwise `None` (holes, or
+/// the back simply is not there: the caller's own error says so).
+pub fn out_of_range(
+    depth: &DepthView<'_>,
+    pixels: &[[f64; 2]],
+    range: &DepthRange,
+) -> Option<Error> {
+    let [h, w] = depth.shape();
+    let (mut far, mut near) = (Vec::new(), Vec::new());
+    let mut sampled = 0usize;
+    for &[u, v] in pixels {
+        let (c, r) = (u.round(), v.round());
+        if !(c >= 0.0 && r >= 0.0 && (c as usize) < w && (r as usize) < h) {
+            continue;
+        }
+        sampled += 1;
+        let (r, c) = (r as usize, c as usize);
+        let z = match depth {
+            DepthView::Raw { data, depth_scale } => match data[(r, c)] {
+                0 => continue,
+                raw => raw as f64 * depth_scale,
+            },
+            DepthView::Metres(d) => d[(r, c)] as f64,
+        };
+        if !(z.is_finite() && z > 0.0) {
+            continue;
+        }
+        if z > range.max_m {
+            far.push(z);
+        } else if z < range.min_m {
+            near.push(z);
+        }
+    }
+    let (mut outside, side, hint) = if far.len() >= near.len() {
+        let hint = match depth {
+            DepthView::Metres(_) => "is the frame in millimetres?",
+            DepthView::Raw { .. } => "is depth_scale right (0.001 m per unit on a D435)?",
+        };
+        (far, "farther", hint)
+    } else {
+        let hint = match depth {
+            DepthView::Metres(_) => "is the frame in kilometres, or the person too close?",
+            DepthView::Raw { .. } => "is depth_scale right (0.001 m per unit on a D435)?",
+        };
+        (near, "nearer", hint)
+    };
+    if sampled == 0 || 2 * outside.len() < sampled {
+        return None;
+    }
+    let count = outside.len();
+    let median_m = crate::profile::median(&mut outside)?;
+    Some(Error::DepthOutOfRange {
+        sampled,
+        outside: count,
+        side,
+        median_m,
+        min_m: range.min_m,
+        max_m: range.max_m,
+        hint,
+    })
+}
+
 /// Back-projects a whole depth frame to an (H, W, 3) image of camera-frame points (metres),
 /// NaN where there is no valid depth.
 pub fn deproject_frame(
@@ -416,5 +481,42 @@ mod tests {
         )
         .unwrap_err();
         assert!(err.to_string().contains("(480, 848)"));
+    }
+
+    #[test]
+    fn a_frame_in_the_wrong_unit_is_named() {
+        let range = DepthRange::default();
+        let line: Vec<[f64; 2]> = (0..50).map(|i| [10.0, i as f64]).collect();
+        // Millimetres in a float frame: every reading is beyond 10 m.
+        let mm = Array2::<f32>::from_elem((60, 20), 550.0);
+        let e = out_of_range(&DepthView::Metres(mm.view()), &line, &range).unwrap();
+        assert!(matches!(
+            e,
+            Error::DepthOutOfRange {
+                side: "farther",
+                outside: 50,
+                ..
+            }
+        ));
+        assert!(e.to_string().contains("millimetres"), "{e}");
+        // A raw frame with a scale ten times too small reads nearer than 0.1 m.
+        let raw = Array2::<u16>::from_elem((60, 20), 550);
+        let view = DepthView::Raw {
+            data: raw.view(),
+            depth_scale: 1e-4,
+        };
+        let e = out_of_range(&view, &line, &range).unwrap();
+        assert!(matches!(e, Error::DepthOutOfRange { side: "nearer", .. }));
+        assert!(e.to_string().contains("depth_scale"), "{e}");
+        assert_eq!(e.kind(), crate::error::ErrorKind::Input);
+        // Holes, or a back in range, are not a unit problem.
+        let holes = Array2::<f32>::from_elem((60, 20), f32::NAN);
+        assert!(out_of_range(&DepthView::Metres(holes.view()), &line, &range).is_none());
+        let mut mixed = Array2::<f32>::from_elem((60, 20), 0.55);
+        mixed.slice_mut(ndarray::s![..20, ..]).fill(550.0);
+        assert!(out_of_range(&DepthView::Metres(mixed.view()), &line, &range).is_none());
+        // Pixels outside the image are skipped, not read.
+        let outside = [[-5.0, 3.0], [500.0, 3.0]];
+        assert!(out_of_range(&DepthView::Metres(mm.view()), &outside, &range).is_none());
     }
 }

@@ -171,6 +171,25 @@ pub enum Error {
         /// Minimum required.
         required: usize,
     },
+    /// The depth along the path reads, but outside the accepted range: most likely the
+    /// frame's unit (millimetres in a float frame, a wrong `depth_scale`).
+    #[error("too few of the {sampled} depth samples along the path lie within [{}, {}] m: {outside} read {side} (median {median_m:.3} m) — float depth must be in metres and raw depth × depth_scale must give metres; {hint}", Num(*.min_m), Num(*.max_m))]
+    DepthOutOfRange {
+        /// Pixels sampled along the path.
+        sampled: usize,
+        /// Of them, readings outside the range on the `side` the median lies.
+        outside: usize,
+        /// `"farther"` or `"nearer"`.
+        side: &'static str,
+        /// Median of the out-of-range readings (metres, as the frame's unit was taken).
+        median_m: f64,
+        /// Nearest depth accepted (metres).
+        min_m: f64,
+        /// Farthest depth accepted (metres).
+        max_m: f64,
+        /// What to check.
+        hint: &'static str,
+    },
     /// A run of the stroke without depth data is longer than allowed.
     #[error("the profile has a {gap_m:.4} m stretch without depth data (allowed: {max_gap_m:.4} m); the fit would guess the back there")]
     DataGap {
@@ -344,7 +363,8 @@ impl Error {
             | Error::ArmShape { .. }
             | Error::NotRigid { .. }
             | Error::NonFiniteJoint { .. }
-            | Error::Coordinate { .. } => ErrorKind::Input,
+            | Error::Coordinate { .. }
+            | Error::DepthOutOfRange { .. } => ErrorKind::Input,
             Error::TooFewPoints { .. }
             | Error::DataGap { .. }
             | Error::Extrapolation { .. }

@@ -52,7 +52,7 @@ impl Segment {
         d[0].hypot(d[1])
     }
 
-    fn delta(&self) -> [f64; 2] {
+    pub(crate) fn delta(&self) -> [f64; 2] {
         [
             self.end_px[0] - self.start_px[0],
             self.end_px[1] - self.start_px[1],

@@ -253,6 +253,19 @@ pub fn plan_stroke(
         config.depth_range,
         keep,
     )?;
+    if profile.points_camera.len() < config.fit.min_points {
+        let n = profile.samples.max(2);
+        let [du, dv] = segment.delta();
+        let line: Vec<[f64; 2]> = (0..n)
+            .map(|i| {
+                let t = i as f64 / (n - 1) as f64;
+                [segment.start_px[0] + t * du, segment.start_px[1] + t * dv]
+            })
+            .collect();
+        if let Some(e) = crate::camera::out_of_range(depth, &line, &config.depth_range) {
+            return Err(e);
+        }
+    }
     plan_from_profile(&profile, intrinsics, segment, &config)
 }
 

@@ -281,6 +281,12 @@ impl Surface {
         }
         let stations_on_path = (bare_len / config.stride_px).floor() as usize + 1;
         if zs.len() < 3 {
+            let stations: Vec<[f64; 2]> = (0..stations_on_path)
+                .map(|i| bare.at(i as f64 * config.stride_px).0)
+                .collect();
+            if let Some(e) = crate::camera::out_of_range(depth, &stations, &config.depth_range) {
+                return Err(e);
+            }
             return Err(Error::TooFewPoints {
                 valid: zs.len(),
                 total: stations_on_path,
