@@ -233,14 +233,17 @@ def test_a_path_looping_over_the_wall_is_refused_as_too_large_not_solved_for_min
 def test_a_frame_in_the_wrong_unit_is_refused_naming_the_unit(depth, method) -> None:  # type: ignore[no-untyped-def]
     start, end = _px(0.03, -0.12), _px(0.03, 0.12)
     metres = np.asarray(depth, dtype=np.float32) * np.float32(K.depth_scale)
-    with pytest.raises(InputError, match="read farther .*is the frame in millimetres"):
+    with pytest.raises(InputError, match="read farther .*is it in millimetres"):
         plan_stroke(metres * 1000, K, start, end, method=method)
-    raw = np.asarray(depth, dtype=np.uint16) // 10  # a 0.1 mm scale would be right for it
+    raw = np.asarray(depth, dtype=np.uint16) // 100  # a 10 µm scale would be right for it
     with pytest.raises(InputError, match="read nearer .*is depth_scale right"):
         plan_stroke(raw, K, start, end, method=method)
+    # A back beyond the range asked for is a fit problem naming the range, not a unit one.
+    with pytest.raises(backstroke.FitError, match=r"read farther than the accepted \[0.1, 0.4\] m"):
+        plan_stroke(metres, K, start, end, method=method, max_depth_m=0.4)
     # In metres it plans; a frame of holes is a fit problem, not a unit one.
     assert len(plan_stroke(metres, K, start, end, method=method)) > 100
-    with pytest.raises(backstroke.FitError, match="valid depth samples"):
+    with pytest.raises(backstroke.FitError, match="only 0 valid depth samples on the stroke"):
         plan_stroke(np.zeros_like(metres), K, start, end, method=method)
 
 

@@ -222,11 +222,12 @@ impl DepthView<'_> {
     }
 }
 
-/// Why a path found (almost) no valid depth, when the reason is the frame's unit: among the
-/// pixels nearest `pixels` (u, v; those outside the image skipped), the readings that are not
-/// holes but lie outside `range`. When at least half of all sampled pixels read outside it,
-/// on one side, the error naming that side and a unit to check; otherwise `None` (holes, or
-/// the back simply is not there: the caller's own error says so).
+/// Why a path found (almost) no valid depth, when the reason is the depth range or the
+/// frame's unit: among the pixels nearest `pixels` (u, v; those outside the image skipped),
+/// the readings that are not holes but lie outside `range`. When at least half of all sampled
+/// pixels read outside it, the error naming the side (the more common one), their median and
+/// — when no camera reads such depths ([`crate::error::PLAUSIBLE_DEPTH_M`]) — the unit to
+/// check; otherwise `None` (holes: the caller's own error says so).
 pub fn out_of_range(
     depth: &DepthView<'_>,
     pixels: &[[f64; 2]],
@@ -234,7 +235,7 @@ pub fn out_of_range(
 ) -> Option<Error> {
     let [h, w] = depth.shape();
     let (mut far, mut near) = (Vec::new(), Vec::new());
-    let mut sampled = 0usize;
+    let (mut sampled, mut valid) = (0usize, 0usize);
     for &[u, v] in pixels {
         let (c, r) = (u.round(), v.round());
         if !(c >= 0.0 && r >= 0.0 && (c as usize) < w && (r as usize) < h) {
@@ -256,33 +257,41 @@ pub fn out_of_range(
             far.push(z);
         } else if z < range.min_m {
             near.push(z);
+        } else {
+            valid += 1;
         }
     }
-    let (mut outside, side, hint) = if far.len() >= near.len() {
-        let hint = match depth {
-            DepthView::Metres(_) => "is the frame in millimetres?",
-            DepthView::Raw { .. } => "is depth_scale right (0.001 m per unit on a D435)?",
-        };
-        (far, "farther", hint)
+    let (mut outside, side) = if far.len() >= near.len() {
+        (far, "farther")
     } else {
-        let hint = match depth {
-            DepthView::Metres(_) => "is the frame in kilometres, or the person too close?",
-            DepthView::Raw { .. } => "is depth_scale right (0.001 m per unit on a D435)?",
-        };
-        (near, "nearer", hint)
+        (near, "nearer")
     };
     if sampled == 0 || 2 * outside.len() < sampled {
         return None;
     }
     let count = outside.len();
     let median_m = crate::profile::median(&mut outside)?;
+    let unit = !crate::error::PLAUSIBLE_DEPTH_M.contains(&median_m);
+    let hint = match (unit, depth) {
+        (true, DepthView::Metres(_)) => {
+            "no camera reads that: a float frame must be in metres (is it in millimetres?)"
+        }
+        (true, DepthView::Raw { .. }) => {
+            "no camera reads that: raw depth × depth_scale must give metres (0.001 m per unit on a D435; is depth_scale right?)"
+        }
+        (false, _) => {
+            "the path is not on a surface within the depth range (min_depth_m, max_depth_m)"
+        }
+    };
     Some(Error::DepthOutOfRange {
         sampled,
+        valid,
         outside: count,
         side,
         median_m,
         min_m: range.min_m,
         max_m: range.max_m,
+        unit,
         hint,
     })
 }
@@ -484,10 +493,10 @@ mod tests {
     }
 
     #[test]
-    fn a_frame_in_the_wrong_unit_is_named() {
+    fn a_frame_in_the_wrong_unit_or_range_is_named() {
         let range = DepthRange::default();
         let line: Vec<[f64; 2]> = (0..50).map(|i| [10.0, i as f64]).collect();
-        // Millimetres in a float frame: every reading is beyond 10 m.
+        // Millimetres in a float frame: every reading is hundreds of "metres".
         let mm = Array2::<f32>::from_elem((60, 20), 550.0);
         let e = out_of_range(&DepthView::Metres(mm.view()), &line, &range).unwrap();
         assert!(matches!(
@@ -495,21 +504,44 @@ mod tests {
             Error::DepthOutOfRange {
                 side: "farther",
                 outside: 50,
+                valid: 0,
+                unit: true,
                 ..
             }
         ));
         assert!(e.to_string().contains("millimetres"), "{e}");
-        // A raw frame with a scale ten times too small reads nearer than 0.1 m.
+        assert_eq!(e.kind(), crate::error::ErrorKind::Input);
+        // A raw frame with a scale a hundred times too small reads millimetres.
         let raw = Array2::<u16>::from_elem((60, 20), 550);
         let view = DepthView::Raw {
             data: raw.view(),
-            depth_scale: 1e-4,
+            depth_scale: 1e-5,
         };
         let e = out_of_range(&view, &line, &range).unwrap();
-        assert!(matches!(e, Error::DepthOutOfRange { side: "nearer", .. }));
+        assert!(matches!(
+            e,
+            Error::DepthOutOfRange {
+                side: "nearer",
+                unit: true,
+                ..
+            }
+        ));
         assert!(e.to_string().contains("depth_scale"), "{e}");
-        assert_eq!(e.kind(), crate::error::ErrorKind::Input);
-        // Holes, or a back in range, are not a unit problem.
+        // A wall at 1.6 m beyond a 1.2 m range is a real scene: a fit error naming the range.
+        let wall = Array2::<f32>::from_elem((60, 20), 1.6);
+        let near_range = DepthRange {
+            min_m: 0.1,
+            max_m: 1.2,
+        };
+        let e = out_of_range(&DepthView::Metres(wall.view()), &line, &near_range).unwrap();
+        assert!(matches!(e, Error::DepthOutOfRange { unit: false, .. }));
+        assert_eq!(e.kind(), crate::error::ErrorKind::Fit);
+        assert!(
+            e.to_string()
+                .contains("not on a surface within the depth range"),
+            "{e}"
+        );
+        // Holes, or a back mostly in range, are neither.
         let holes = Array2::<f32>::from_elem((60, 20), f32::NAN);
         assert!(out_of_range(&DepthView::Metres(holes.view()), &line, &range).is_none());
         let mut mixed = Array2::<f32>::from_elem((60, 20), 0.55);

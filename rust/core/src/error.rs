@@ -171,12 +171,16 @@ pub enum Error {
         /// Minimum required.
         required: usize,
     },
-    /// The depth along the path reads, but outside the accepted range: most likely the
-    /// frame's unit (millimetres in a float frame, a wrong `depth_scale`).
-    #[error("too few of the {sampled} depth samples along the path lie within [{}, {}] m: {outside} read {side} (median {median_m:.3} m) — float depth must be in metres and raw depth × depth_scale must give metres; {hint}", Num(*.min_m), Num(*.max_m))]
+    /// The depth along the path reads, but outside the accepted range. When the readings
+    /// are no metric depth a camera gives (`unit`: beyond [`PLAUSIBLE_DEPTH_M`]), the frame's
+    /// unit is wrong (millimetres in a float frame, a wrong `depth_scale`): an input error;
+    /// otherwise the path is not on a surface within the range: a fit error.
+    #[error("only {valid} valid depth samples along the path ({sampled} sampled): {outside} read {side} than the accepted [{}, {}] m (median {median_m:.3} m) — {hint}", Num(*.min_m), Num(*.max_m))]
     DepthOutOfRange {
         /// Pixels sampled along the path.
         sampled: usize,
+        /// Of them, readings within the range.
+        valid: usize,
         /// Of them, readings outside the range on the `side` the median lies.
         outside: usize,
         /// `"farther"` or `"nearer"`.
@@ -187,6 +191,8 @@ pub enum Error {
         min_m: f64,
         /// Farthest depth accepted (metres).
         max_m: f64,
+        /// The readings are no metric depth (the frame's unit).
+        unit: bool,
         /// What to check.
         hint: &'static str,
     },
@@ -364,13 +370,14 @@ impl Error {
             | Error::NotRigid { .. }
             | Error::NonFiniteJoint { .. }
             | Error::Coordinate { .. }
-            | Error::DepthOutOfRange { .. } => ErrorKind::Input,
+            | Error::DepthOutOfRange { unit: true, .. } => ErrorKind::Input,
             Error::TooFewPoints { .. }
             | Error::DataGap { .. }
             | Error::Extrapolation { .. }
             | Error::DegenerateFit { .. }
             | Error::OffSurface { .. }
-            | Error::TightBend { .. } => ErrorKind::Fit,
+            | Error::TightBend { .. }
+            | Error::DepthOutOfRange { unit: false, .. } => ErrorKind::Fit,
             Error::Unreachable { .. }
             | Error::JointLimit { .. }
             | Error::Jump { .. }
@@ -442,6 +449,10 @@ impl std::fmt::Display for Num {
         }
     }
 }
+
+/// Depths (metres) a depth camera can report: readings outside are no metric depth (a frame
+/// in millimetres reads hundreds of "metres", a `depth_scale` ten times too small centimetres).
+pub const PLAUSIBLE_DEPTH_M: std::ops::RangeInclusive<f64> = 0.03..=30.0;
 
 /// Result with the core's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
