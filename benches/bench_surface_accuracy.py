@@ -18,11 +18,11 @@ Three kinds of frame per case, every method on the same one:
 - ``noise-free``: the exact rendered depth (the surface only, ``pad_radius_m=0``: the
   surface's own normal, its bias).
 
-The shipped meshes have ~1 cm median edges (15–26 mm on the torso), and their smooth (interpolated vertex) normals depart
-from their own flat facets — which is what a depth camera sees — by 1–3°. ``--subdivide 2``
-(the default, as every loaded body: :mod:`backstroke.bodies.smooth`) refines each body by two
-Loop subdivisions, a smooth surface whose vertex normals agree with its geometry;
-``--subdivide 0`` measures on the raw meshes.
+The shipped meshes have ~1 cm median edges (15–26 mm on the torso), and their smooth
+(interpolated vertex) normals depart from their own flat facets — which is what a depth camera
+sees — by 1–3°. ``--subdivide 2`` (the default, as every loaded body:
+:mod:`backstroke.bodies.smooth`) refines each body by two Loop subdivisions, a smooth surface
+whose vertex normals agree with its geometry; ``--subdivide 0`` measures on the raw meshes.
 
 θ_error at a waypoint: the angle between the method's outward normal and the mesh's smooth
 normal at the closest point of the body to the waypoint (paper eq. 2). PCA: Open3D

@@ -223,10 +223,14 @@ def test_a_path_looping_over_the_wall_is_refused_as_too_large_not_solved_for_min
     depth,  # type: ignore[no-untyped-def]
 ) -> None:
     # start low left, right along the bottom edge, then up to the top left: the surface's
-    # box covers the wall behind the person, some 1.7 m x 2.3 m (40 000 coefficients: the
-    # solve ran for minutes)
-    with pytest.raises(InputError, match=r"B-spline coefficients at knot_m = 0.01 m, more than"):
+    # box covered the wall behind the person, some 1.7 m x 2.3 m (40 000 coefficients: the
+    # solve ran for minutes); the wall, a metre behind the back, no longer widens it, and the
+    # path is refused for what it is: most of it is not on the back
+    with pytest.raises(backstroke.FitError, match=r"0.9\d+ m stretch without depth data"):
         plan_stroke(depth, K, (76.3, 467.5), (100.0, 100.0), via=[(554.3, 476.3)], band_m=0.057)
+    # a path across the wall itself, 3 m long in a ±20 cm band: too large, before any solve
+    with pytest.raises(InputError, match=r"B-spline coefficients at knot_m = 0.01 m, more than"):
+        plan_stroke(depth, K, (20.0, 20.0), (828.0, 20.0), via=[(424.0, 60.0)], band_m=0.2)
 
 
 @pytest.mark.parametrize("method", ["surface", "cubic"])
@@ -258,3 +262,35 @@ def test_cli_names_a_millimetre_float_frame(
     np.save(tmp_path / "depth_mm.npy", mm)
     args = ["plan", str(tmp_path / "depth_mm.npy"), "--intrinsics", str(tmp_path / "cam.json")]
     _refused(capsys, [*args, "--start", "456,111", "--end", "456,315"], "millimetres")
+
+
+def test_a_path_hugging_the_backs_edge_is_refused_naming_the_side(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    frame = render_back(K, seed=3)
+    row = frame[240].astype(np.float64) * K.depth_scale
+    edge = next(u for u in range(K.width // 2, K.width - 1) if row[u] < 1.0 < row[u + 1])
+    px_per_cm = K.fx / 0.55 / 100.0
+
+    def path(cm: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        u = float(edge - cm * px_per_cm)
+        return (u, 120.0), (u, 360.0)
+
+    # 2.6 cm inside the silhouette (the wall in the band): planned, within a degree or so
+    plan = plan_stroke(frame, K, *path(2.6))
+    assert len(plan) > 300
+    # 1.3 cm inside: the pad would overhang the back on the image's right
+    with pytest.raises(
+        backstroke.FitError, match="back ends within 0.015 m of it on the image's right"
+    ):
+        plan_stroke(frame, K, *path(1.3))
+    assert len(plan_stroke(frame, K, *path(1.3), edge_margin_m=0.0)) > 300
+    with pytest.raises(InputError, match="edge_margin_m"):
+        plan_stroke(frame, K, *path(2.6), edge_margin_m=0.2)  # beyond the ±4 cm band
+    K.save(tmp_path / "cam.json")
+    np.save(tmp_path / "depth.npy", frame)
+    (u, v0), (_, v1) = path(1.3)
+    args = ["plan", str(tmp_path / "depth.npy"), "--intrinsics", str(tmp_path / "cam.json")]
+    args += ["--start", f"{u},{v0}", "--end", f"{u},{v1}"]
+    _refused(capsys, args, "the pad would overhang the back's edge")
+    assert main([*args, "--edge-mm", "0", "--out", str(tmp_path / "plan.json")]) == 0

@@ -82,6 +82,7 @@ def plan_surface_stroke(
     penalty: float | None = None,
     adaptive_penalty: bool = True,
     min_bend_radius_m: float | None = None,
+    edge_margin_m: float | None = None,
     robot_capsules: tuple[list[_ShapeTuple], NDArray[np.float64], NDArray[np.float64], float]
     | None = None,
     transform: NDArray[np.float64] | None = None,

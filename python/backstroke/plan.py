@@ -47,6 +47,12 @@ DEFAULT_PENALTY = 0.05
 #: shipped and drawn ANNY backs turns about 9° per cm, a heavy body's skin fold 27° and more
 #: (README, "Folds"). 0 accepts any bend.
 DEFAULT_MIN_BEND_RADIUS_M = 0.03
+#: How far across the path, on both sides, the back must hold inlier depth (m): nearer the
+#: body's edge (the flank seen at grazing incidence, the wall beyond) the pad overhangs it and
+#: the normal is untrustworthy (5–11° off on the analytic back within 1.3 cm of its
+#: silhouette), so a surface plan that stays nearer than this for more than ``max_gap_m`` is
+#: refused with a FitError naming where and on which side. 0 turns the check off.
+DEFAULT_EDGE_MARGIN_M = 0.015
 #: Across-stroke placement: ``constant`` holds it (the paper's x = const), ``in_plane`` keeps
 #: the waypoints on the stroke plane through the optical centre (the pixels' own line).
 LATERAL: tuple[str, ...] = ("constant", "in_plane")
@@ -251,6 +257,7 @@ def plan_stroke(
     penalty: float = DEFAULT_PENALTY,
     adaptive_penalty: bool = True,
     min_bend_radius_m: float = DEFAULT_MIN_BEND_RADIUS_M,
+    edge_margin_m: float = DEFAULT_EDGE_MARGIN_M,
 ) -> StrokePlan:
     """Plans a stroke from pixel ``start`` to pixel ``end`` (each (u, v)) on a depth frame.
 
@@ -263,19 +270,19 @@ def plan_stroke(
     every ``step_m`` of arc length along the path on it, the tool's z along the inward normal
     averaged over the pad (``pad_radius_m``), y along the path; ``via`` pixels make the path a
     smooth curve through them; a path along which the back bends more tightly than a radius
-    of ``min_bend_radius_m`` (a fold of the skin) is refused. ``"cubic"`` follows the robust
-    cubic fit of the profile (the paper); ``"linear"`` is the straight chord between the same
-    end points at one orientation (``lateral`` and ``band_px`` apply to these two only; no
-    ``via``). ``lateral``: ``"constant"`` holds the across-stroke coordinate (the paper's x)
-    constant; ``"in_plane"`` keeps the waypoints on the stroke plane through the camera centre.
-    ``max_gap_m`` bounds a stretch without data along the path, ``max_extrapolation_m``
-    how far an end pixel may lie beyond the data;
-    ``min_points`` (default 20 samples for a profile, 50 for a surface) the data needed.
-    ``T_robot_camera`` (4×4), when given, expresses ``positions``/``poses``/``normals`` in the
-    robot base frame. ``self_filter`` (the arm at its measured configuration) drops depth
-    pixels on the arm inside the same Rust call. Raises :class:`InputError` for malformed
-    input (naming the argument) and :class:`FitError` when the depth data cannot support the
-    fit.
+    of ``min_bend_radius_m`` (a fold of the skin) is refused, and so is one that runs nearer
+    than ``edge_margin_m`` to the back's edge on either side (the pad would overhang it).
+    ``"cubic"`` follows the robust cubic fit of the profile (the paper); ``"linear"`` is the
+    straight chord between the same end points at one orientation (``lateral`` and ``band_px``
+    apply to these two only; no ``via``). ``lateral``: ``"constant"`` holds the across-stroke
+    coordinate (the paper's x) constant; ``"in_plane"`` keeps the waypoints on the stroke plane
+    through the camera centre. ``max_gap_m`` bounds a stretch without data along the path,
+    ``max_extrapolation_m`` how far an end pixel may lie beyond the data; ``min_points``
+    (default 20 samples for a profile, 50 for a surface) the data needed. ``T_robot_camera``
+    (4×4), when given, expresses ``positions``/``poses``/``normals`` in the robot base frame.
+    ``self_filter`` (the arm at its measured configuration) drops depth pixels on the arm
+    inside the same Rust call. Raises :class:`InputError` for malformed input (naming the
+    argument) and :class:`FitError` when the depth data cannot support the fit.
     """
     if method == "surface":
         return _plan_surface(
@@ -301,6 +308,7 @@ def plan_stroke(
                 knot_m,
                 penalty,
                 min_bend_radius_m,
+                edge_margin_m,
             ),
             self_filter,
             adaptive_penalty,
@@ -403,6 +411,7 @@ _SURFACE_NUMBERS = (
     "knot_m",
     "penalty",
     "min_bend_radius_m",
+    "edge_margin_m",
 )
 _U16, _F32 = np.dtype(np.uint16), np.dtype(np.float32)
 
@@ -452,7 +461,7 @@ def _plan_surface(
         for name, v in zip(_SURFACE_NUMBERS, numbers, strict=True)
         if name != "min_points"
     ]
-    min_d, max_d, max_gap, max_extra, pad, band, margin, knot, penalty, min_bend = checked
+    min_d, max_d, max_gap, max_extra, pad, band, margin, knot, penalty, min_bend, edge = checked
     min_points = numbers[2]
     points = 50 if min_points is None else _count("min_points", min_points, 0, 1_000_000)
     adaptive = (
@@ -501,6 +510,7 @@ def _plan_surface(
         penalty=penalty,
         adaptive_penalty=adaptive,
         min_bend_radius_m=min_bend,
+        edge_margin_m=edge,
         robot_capsules=capsules,
         transform=transform,
     )

@@ -13,6 +13,7 @@ from ..depth_io import load_depth
 from ..errors import InputError
 from ..frames import load_transform
 from ..plan import (
+    DEFAULT_EDGE_MARGIN_M,
     DEFAULT_MIN_BEND_RADIUS_M,
     DEFAULT_PAD_RADIUS_M,
     LATERAL,
@@ -102,6 +103,14 @@ def add_parser(sub: Any) -> None:
         help="surface: refuse a path along which the back bends more tightly than this radius "
         f"(mm; a fold of the skin the pad cannot follow), default "
         f"{DEFAULT_MIN_BEND_RADIUS_M * 1000:.0f}; 0 accepts any bend",
+    )
+    p.add_argument(
+        "--edge-mm",
+        type=_args.non_negative_float,
+        default=DEFAULT_EDGE_MARGIN_M * 1000.0,
+        help="surface: refuse a path nearer than this to the back's edge on either side "
+        f"(mm; the pad would overhang the body), default {DEFAULT_EDGE_MARGIN_M * 1000:.0f}; "
+        "0 turns the check off",
     )
     p.add_argument(
         "--lateral",
@@ -279,6 +288,7 @@ def make_plan(args: argparse.Namespace) -> StrokePlan:
         press_depth_m=args.press_mm / 1000.0,
         pad_radius_m=args.pad_mm / 1000.0,
         min_bend_radius_m=args.min_bend_mm / 1000.0,
+        edge_margin_m=args.edge_mm / 1000.0,
     )
 
 

@@ -196,6 +196,19 @@ pub enum Error {
         /// What to check.
         hint: &'static str,
     },
+    /// Along a stretch of the path the back ends (or something lies on it) nearer than
+    /// `edge_margin_m` to one side: the pad would overhang the body's edge.
+    #[error("for {length_m:.3} m from {at_m:.3} m along the path the back ends within {edge_margin_m} m of it on the image's {towards} side (no inlier depth farther out): the pad would overhang the back's edge, or touch what lies there — move the path farther onto the back")]
+    NearEdge {
+        /// Where the stretch begins (metres along the path from its start pixel).
+        at_m: f64,
+        /// How long it is (metres).
+        length_m: f64,
+        /// The support required on each side (metres).
+        edge_margin_m: f64,
+        /// The image direction of the missing side: `left`, `right`, `top` or `bottom`.
+        towards: &'static str,
+    },
     /// A run of the stroke without depth data is longer than allowed.
     #[error("the profile has a {gap_m:.4} m stretch without depth data (allowed: {max_gap_m:.4} m); the fit would guess the back there")]
     DataGap {
@@ -377,6 +390,7 @@ impl Error {
             | Error::DegenerateFit { .. }
             | Error::OffSurface { .. }
             | Error::TightBend { .. }
+            | Error::NearEdge { .. }
             | Error::DepthOutOfRange { unit: false, .. } => ErrorKind::Fit,
             Error::Unreachable { .. }
             | Error::JointLimit { .. }

@@ -501,6 +501,53 @@ mod tests {
         );
     }
 
+    /// A flat back at 0.6 m left of column `edge`, the wall at 1.6 m right of it.
+    fn back_and_wall(k: &Intrinsics, edge: usize) -> Array2<f32> {
+        Array2::from_shape_fn((k.height, k.width), |(_, u)| if u < edge { 0.6 } else { 1.6 })
+    }
+
+    #[test]
+    fn the_wall_beside_a_flank_neither_widens_the_grid_nor_passes_the_edge_check() {
+        let k = intr();
+        let edge = 300;
+        let d = back_and_wall(&k, edge);
+        let view = DepthView::Metres(d.view());
+        let px_per_cm = k.fx / 0.6 / 100.0;
+        let at = |cm: f64| {
+            let u = edge as f64 - cm * px_per_cm;
+            [[u, 40.0], [u, 200.0]]
+        };
+        // 2.5 cm inside the edge: planned, on a grid no wider than the ±4 cm band's own.
+        let cfg = SurfacePlanConfig::default();
+        plan_surface_stroke(&view, &k, &at(2.5), &cfg, None).unwrap();
+        let s = Surface::fit(&view, &k, &at(2.5), &cfg.surface, None).unwrap();
+        assert!(s.field.b.len() <= 12, "{} across", s.field.b.len());
+        // 0.7 cm inside: the pad would overhang the edge on the image's right.
+        let err = plan_surface_stroke(&view, &k, &at(0.7), &cfg, None).unwrap_err();
+        assert!(
+            matches!(err, Error::NearEdge { towards: "right", at_m, .. } if at_m < 0.01),
+            "{err}"
+        );
+        assert_eq!(err.kind(), crate::error::ErrorKind::Fit);
+        // Walked the other way the side is the same; with the check off it plans.
+        let back = {
+            let [a, b] = at(0.7);
+            [b, a]
+        };
+        let err = plan_surface_stroke(&view, &k, &back, &cfg, None).unwrap_err();
+        assert!(matches!(err, Error::NearEdge { towards: "right", .. }), "{err}");
+        let off = SurfacePlanConfig {
+            surface: SurfaceConfig {
+                edge_margin_m: 0.0,
+                ..SurfaceConfig::default()
+            },
+            ..cfg
+        };
+        plan_surface_stroke(&view, &k, &at(0.7), &off, None).unwrap();
+        let s = Surface::fit(&view, &k, &at(0.7), &off.surface, None).unwrap();
+        assert!(s.field.b.len() <= 12, "{} across", s.field.b.len());
+    }
+
     #[test]
     fn a_gap_is_refused() {
         let k = intr();

@@ -42,6 +42,9 @@ use spline::{Axis, HeightField};
 pub const JUMP_M: f64 = 0.01;
 /// A side region joins the back when the first fit passes it this closely (median, metres).
 pub const JOIN_M: f64 = 0.01;
+/// Samples of other regions this far from the back's principal plane (metres) neither widen
+/// the surface's grid nor may join the back: the wall behind a flank, not a hand on the back.
+pub const BOX_HEIGHT_M: f64 = 0.1;
 /// tan 80°: the steepest view of one surface (see `profile.rs`).
 const INCIDENCE_TAN: f64 = 5.67;
 /// Newton's method on a viewing ray stops after a step shorter than this (metres).
@@ -98,6 +101,10 @@ pub struct SurfaceConfig {
     pub max_gap_m: f64,
     /// How far an end of the path may lie beyond the data (metres).
     pub max_extrapolation_m: f64,
+    /// The back must hold inliers at least this far across the path on both sides (metres;
+    /// 0 turns the check off): nearer the body's edge the pad overhangs it and the flank,
+    /// seen at grazing incidence, gives no trustworthy normal.
+    pub edge_margin_m: f64,
 }
 
 impl Default for SurfaceConfig {
@@ -122,6 +129,7 @@ impl Default for SurfaceConfig {
             min_points: 50,
             max_gap_m: 0.03,
             max_extrapolation_m: 0.01,
+            edge_margin_m: 0.015,
         }
     }
 }
@@ -185,6 +193,13 @@ impl SurfaceConfig {
         }
         positive("max_gap_m", self.max_gap_m)?;
         non_negative("max_extrapolation_m", self.max_extrapolation_m)?;
+        in_range(
+            "edge_margin_m",
+            self.edge_margin_m,
+            0.0,
+            self.band_m,
+            "must lie in [0, band_m] m",
+        )?;
         self.depth_range.validated()?;
         Ok(self)
     }
@@ -381,16 +396,20 @@ impl Surface {
             .map(|i| lattice.p[i * nj + half as usize])
             .collect();
 
-        // Samples in the surface frame (holes stay NaN), and their extent.
+        // Samples in the surface frame (holes stay NaN), and the extent of the back's: the
+        // main region's and the other samples within `BOX_HEIGHT_M` of its plane (the wall
+        // past the silhouette, seen beside a flank, would widen the grid many times over).
         let mut local = lattice.p;
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for q in local.iter_mut() {
+        for (q, &l) in local.iter_mut().zip(&regions.label) {
             let d = [q[0] - origin.x, q[1] - origin.y, q[2] - origin.z];
             let dot = |e: &Vector3<f64>| d[0] * e.x + d[1] * e.y + d[2] * e.z;
             *q = [dot(&e1), dot(&e2), dot(&n0)];
             // min/max ignore a hole's NaN.
-            lo = [lo[0].min(q[0]), lo[1].min(q[1])];
-            hi = [hi[0].max(q[0]), hi[1].max(q[1])];
+            if l == main || q[2].abs() <= BOX_HEIGHT_M {
+                lo = [lo[0].min(q[0]), lo[1].min(q[1])];
+                hi = [hi[0].max(q[0]), hi[1].max(q[1])];
+            }
         }
         let ax = Axis::covering(lo[0], hi[0], config.knot_m);
         let bx = Axis::covering(lo[1], hi[1], config.knot_m);
@@ -420,7 +439,9 @@ impl Surface {
             member.push(l == main);
             if l == main {
                 acc.add(c, q, 1.0);
-            } else if l != NO_REGION && regions.size[l as usize] >= 4 {
+            } else if l != NO_REGION && regions.size[l as usize] >= 4 && q[2].abs() <= BOX_HEIGHT_M
+            {
+                // Farther from the back's plane, a sample cannot lie within `JOIN_M` of it.
                 side.push(k as u32);
             }
         }
@@ -535,6 +556,19 @@ impl Surface {
                 max_gap_m: config.max_gap_m,
             });
         }
+        if let Some(e) = edge_check(
+            &weight,
+            &config,
+            i0,
+            i1,
+            nj,
+            half,
+            m_per_station,
+            &curve,
+            stride,
+        ) {
+            return Err(e);
+        }
         let centre_line = centre_points
             .iter()
             .zip(i0..=i1)
@@ -590,6 +624,74 @@ fn scaled_penalty(penalty: f64, adaptive: bool, mad_m: f64) -> f64 {
     }
     let r = mad_m.max(PENALTY_MIN_SCALE_M) / PENALTY_REF_SCALE_M;
     penalty * r * r
+}
+
+/// The longest stretch of stations `i0..=i1` lacking inliers (`weight > 0`) at `edge_margin_m` or
+/// more across the path on one side, when longer than `max_gap_m`: [`Error::NearEdge`].
+#[allow(clippy::too_many_arguments)]
+fn edge_check(
+    weight: &[f64],
+    config: &SurfaceConfig,
+    i0: usize,
+    i1: usize,
+    nj: usize,
+    half: i64,
+    m_per_station: f64,
+    curve: &ImageCurve,
+    stride: f64,
+) -> Option<Error> {
+    let h = half as usize;
+    let reach = (config.edge_margin_m / m_per_station).ceil() as usize;
+    if config.edge_margin_m <= 0.0 || reach > h {
+        return None;
+    }
+    // Side 0: columns j < 0 of the lattice; side 1: j > 0.
+    let supported = |i: usize, side: usize| {
+        let row = &weight[i * nj..(i + 1) * nj];
+        let cols = if side == 0 {
+            &row[..=h - reach]
+        } else {
+            &row[h + reach..]
+        };
+        cols.iter().any(|&w| w > 0.0)
+    };
+    // (run length, first station, side) of the longest run.
+    let mut worst = (0usize, 0usize, 0usize);
+    for side in 0..2 {
+        let mut run = 0usize;
+        for i in i0..=i1 {
+            run = if supported(i, side) { 0 } else { run + 1 };
+            if run > worst.0 {
+                worst = (run, i + 1 - run, side);
+            }
+        }
+    }
+    let (run, first, side) = worst;
+    let length_m = run as f64 * m_per_station;
+    if length_m <= config.max_gap_m {
+        return None;
+    }
+    // The image direction of that side at the run's start: lattice offset j·(−t_v, t_u).
+    let (_, t) = curve.at(first as f64 * stride);
+    let sign = if side == 0 { -1.0 } else { 1.0 };
+    let d = [-t[1] * sign, t[0] * sign];
+    let towards = if d[0].abs() >= d[1].abs() {
+        if d[0] > 0.0 {
+            "right"
+        } else {
+            "left"
+        }
+    } else if d[1] > 0.0 {
+        "bottom"
+    } else {
+        "top"
+    };
+    Some(Error::NearEdge {
+        at_m: first.saturating_sub(i0) as f64 * m_per_station,
+        length_m,
+        edge_margin_m: config.edge_margin_m,
+        towards,
+    })
 }
 
 /// Whether lattice column `jj` (of `2·half + 1`) lies in the inner half of the band.
