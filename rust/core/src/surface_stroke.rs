@@ -503,7 +503,10 @@ mod tests {
 
     /// A flat back at 0.6 m left of column `edge`, the wall at 1.6 m right of it.
     fn back_and_wall(k: &Intrinsics, edge: usize) -> Array2<f32> {
-        Array2::from_shape_fn((k.height, k.width), |(_, u)| if u < edge { 0.6 } else { 1.6 })
+        Array2::from_shape_fn(
+            (k.height, k.width),
+            |(_, u)| if u < edge { 0.6 } else { 1.6 },
+        )
     }
 
     #[test]
@@ -535,7 +538,16 @@ mod tests {
             [b, a]
         };
         let err = plan_surface_stroke(&view, &k, &back, &cfg, None).unwrap_err();
-        assert!(matches!(err, Error::NearEdge { towards: "right", .. }), "{err}");
+        assert!(
+            matches!(
+                err,
+                Error::NearEdge {
+                    towards: "right",
+                    ..
+                }
+            ),
+            "{err}"
+        );
         let off = SurfacePlanConfig {
             surface: SurfaceConfig {
                 edge_margin_m: 0.0,
