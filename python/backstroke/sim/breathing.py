@@ -101,6 +101,11 @@ class Breathing:
         return float(self._depths_m.max() - self.amplitude_m / 2)
 
     @property
+    def max_inward_m(self) -> float:
+        """Largest inward offset anywhere, ever (m): every breath starts from −amplitude/2."""
+        return float(self.amplitude_m / 2)
+
+    @property
     def max_speed_mps(self) -> float:
         """Largest skin speed along the normal (m/s)."""
         return float(np.max(math.pi * self._depths_m / self._periods_s))

@@ -77,6 +77,11 @@ class PersonMotion:
         return max(abs(self.amplitude_m) if self.kind == "sway" else self.amplitude_m, 0.0)
 
     @property
+    def max_inward_m(self) -> float:
+        """Largest inward offset ever (m, away from the robot): for the height field's room."""
+        return max(abs(self.amplitude_m) if self.kind == "sway" else -self.amplitude_m, 0.0)
+
+    @property
     def max_speed_mps(self) -> float:
         """Largest speed along the normal (m/s)."""
         if self.kind == "sway":
@@ -108,6 +113,10 @@ class CombinedDisplacement:
     @property
     def max_outward_m(self) -> float:
         return float(sum(float(getattr(p, "max_outward_m", 0.0)) for p in self.parts))
+
+    @property
+    def max_inward_m(self) -> float:
+        return float(sum(float(getattr(p, "max_inward_m", 0.0)) for p in self.parts))
 
     @property
     def max_speed_mps(self) -> float:

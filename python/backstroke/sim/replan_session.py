@@ -29,12 +29,12 @@ from ..still import PlanDepth
 from .back import NormalDisplacement
 from .breathing import Breathing
 from .clearance import arm_shapes, check_clearance, follow_lag_s
-from .depth_camera import D435_NOISE, DepthCamera
+from .depth_camera import DepthCamera
 from .faults import FaultPlan
 from .follow import FollowedSegment
 from .motion import CombinedDisplacement
 from .plan_frames import capture_plan_frames
-from .scene import Scene, build_scene
+from .scene import Scene, SceneConfig, build_scene
 from .segments import SegmentPlanner, interpolate_poses, lifted, snap_end, start_retreat
 from .session import (
     SessionConfig,
@@ -132,7 +132,7 @@ def _replan_config(cfg: BreathingConfig) -> ReplanConfig:
         dt_s=s.scene.timestep_s,
         limits=s.limits,
         # noise-free rendered depth of a still back repeats itself; a real sensor never does
-        refuse_repeated_frames=s.depth_noise,
+        refuse_repeated_frames=s.noise_model is not None,
     )
     if cfg.replan_config is None:
         if cfg.motion is not None and cfg.follow_body:
@@ -145,6 +145,21 @@ def _replan_config(cfg: BreathingConfig) -> ReplanConfig:
             )
         return base
     return replace(cfg.replan_config, dt_s=s.scene.timestep_s)
+
+
+#: Room kept in the height field beyond the largest excursion of the moving skin (m).
+HEADROOM_MARGIN_M = 0.005
+
+
+def headroom_m(scene: SceneConfig, moving: NormalDisplacement) -> float:
+    """The height field's elevation room (m) for a skin moving by ``moving``: the scene's, or
+    more when the skin moves further out or in (a deep breath, a sway, a shift away), so the
+    motion the session was given is the motion it simulates instead of stopping mid-stroke."""
+    reach = max(
+        float(getattr(moving, "max_outward_m", 0.0)),
+        float(getattr(moving, "max_inward_m", 0.0)),
+    )
+    return max(scene.hfield_headroom_m, reach + HEADROOM_MARGIN_M)
 
 
 def run_breathing_session(
@@ -165,7 +180,9 @@ def run_breathing_session(
     cfg = bc.session
     moving = bc.breathing if bc.motion is None else CombinedDisplacement((bc.breathing, bc.motion))
     back = replace(cfg.scene.back, displacement=moving)
-    scene = build_scene(replace(cfg.scene, back=back))
+    scene = build_scene(
+        replace(cfg.scene, back=back, hfield_headroom_m=headroom_m(cfg.scene, moving))
+    )
     m = scene.model
     data = mujoco.MjData(m)
     home = np.asarray(cfg.home_q_rad, dtype=np.float64)
@@ -183,7 +200,7 @@ def run_breathing_session(
         _replan_config(bc),
         arm_shapes=arm_shapes(scene),
     )
-    camera = DepthCamera.of_scene(scene, noise=D435_NOISE if cfg.depth_noise else None)
+    camera = DepthCamera.of_scene(scene, noise=cfg.noise_model)
     try:
         frame, seen = capture_plan_frames(
             scene,

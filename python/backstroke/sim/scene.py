@@ -104,6 +104,12 @@ class SceneConfig:
     """Distance of the camera from the middle of the marker line, along its normal."""
     camera_drop_m: float = 0.0
     """How far the camera sits below the normal through the marker line (m)."""
+    camera_side_m: float = 0.0
+    """How far the camera sits to the side of that normal (m, horizontal, + to the camera's
+    right), still looking at the middle of the marker line."""
+    camera_roll_rad: float = 0.0
+    """Rotation of the camera about its optical axis (rad; π/2: a portrait mount, π: upside
+    down)."""
     camera_width_px: int = 848
     camera_height_px: int = 480
     camera_fovy_deg: float = 58.0
@@ -158,6 +164,10 @@ class SceneConfig:
             raise InputError(
                 f"tissue_damping_ratio must be in (0, 5], got {self.tissue_damping_ratio}"
             )
+        for name in ("camera_drop_m", "camera_side_m", "camera_roll_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and abs(value) <= 10.0):
+                raise InputError(f"SceneConfig.{name} must be finite and within ±10, got {value!r}")
         if not 10.0 <= self.camera_fovy_deg <= 120.0:
             raise InputError(f"camera_fovy_deg must be in [10, 120], got {self.camera_fovy_deg}")
 
@@ -194,8 +204,13 @@ class SceneConfig:
         p = back.point_m(np.array(self.marker_u_m), np.array(v_mid))
         n = back.normal(np.array(self.marker_u_m), np.array(v_mid))
         eye = p + self.camera_distance_m * n - np.array([0.0, 0.0, self.camera_drop_m])
+        if self.camera_side_m:
+            right = _camera_rotation(p - eye)[:, 0]
+            eye = eye + self.camera_side_m * right
+        c, s = math.cos(self.camera_roll_rad), math.sin(self.camera_roll_rad)
+        roll = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         T = np.eye(4)
-        T[:3, :3] = _camera_rotation(p - eye)
+        T[:3, :3] = _camera_rotation(p - eye) @ roll
         T[:3, 3] = eye
         return T
 

@@ -22,6 +22,7 @@ from ..errors import InputError
 from ..force_loop import ForceFault
 from ..plan import METHODS, StrokePlan, plan_stroke
 from ..still import DEFAULT_MAX_MOTION_M, DEFAULT_PLAN_FRAMES, PlanDepth
+from ..synthetic import DepthNoise
 from .clearance import body_mesh_base, check_clearance
 from .controller import ControllerGains, JointController
 from .depth_camera import D435_NOISE, DepthCamera, DepthFrame
@@ -104,8 +105,10 @@ class SessionConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     gains: ControllerGains = field(default_factory=ControllerGains)
     limits: JointLimits = field(default_factory=JointLimits)
-    depth_noise: bool = True
-    """D435-like artefacts on the captured frame (False: the exact depth, 1 mm units)."""
+    depth_noise: bool | DepthNoise = True
+    """D435-like artefacts on the captured frame (True: :data:`D435_NOISE`; a
+    :class:`~backstroke.synthetic.DepthNoise`: those artefacts, e.g. more holes; False: the
+    exact depth, 1 mm units)."""
     force_control: ForceControlConfig | None = None
     """Contact-force control along the normal (``sim.force_control``); None: position only."""
     plan_frames: int = DEFAULT_PLAN_FRAMES
@@ -134,6 +137,17 @@ class SessionConfig:
         if len(self.home_q_rad) != 6:
             raise InputError(f"home_q_rad must have 6 joints, got {len(self.home_q_rad)}")
         validate_plan_frames(self.plan_frames, self.plan_fps, self.plan_max_motion_m)
+        if not isinstance(self.depth_noise, (bool, DepthNoise)):
+            raise InputError(
+                f"depth_noise must be a bool or a DepthNoise, got {type(self.depth_noise).__name__}"
+            )
+
+    @property
+    def noise_model(self) -> DepthNoise | None:
+        """The depth camera's artefacts (None: the exact depth)."""
+        if isinstance(self.depth_noise, DepthNoise):
+            return self.depth_noise
+        return D435_NOISE if self.depth_noise else None
 
 
 @dataclass
@@ -279,7 +293,7 @@ def run_session(
     scene.set_joints(data, home)
 
     # capture and plan (the arm is at home, out of the camera's view)
-    with DepthCamera.of_scene(scene, noise=D435_NOISE if cfg.depth_noise else None) as camera:
+    with DepthCamera.of_scene(scene, noise=cfg.noise_model) as camera:
         frame, seen = capture_plan_frames(
             scene,
             camera,
