@@ -85,3 +85,32 @@ def test_camera_placement_fields_are_validated(name: str) -> None:
     for bad in (math.nan, math.inf, 1e6):
         with pytest.raises(InputError, match=name):
             SceneConfig(**{name: bad})
+
+
+# --- a calibration error in a breathing session -----------------------------------------------
+
+
+def test_breathing_session_plans_with_the_calibration_error_it_is_given() -> None:
+    """Before: ``run_breathing_session`` (and ``demo --breathing --calibration-error-mm``)
+    silently used the true camera → robot transform: the calibration error asked for was never
+    applied. Now its replanner gets the perturbed transform, as ``run_session``'s planner."""
+    from backstroke.sim.replan_session import BreathingConfig, session_replanner
+    from backstroke.sim.segments import perturb
+    from backstroke.sim.session import SessionConfig
+
+    err_m, err_rad = 0.005, math.radians(2.0)
+    session = SessionConfig(
+        method="surface", strokes=1, calibration_error_m=err_m, calibration_error_rad=err_rad
+    )
+    scene = build_scene(session.scene)
+    truth = scene.T_base_camera
+    used = session_replanner(scene, BreathingConfig(session=session)).T_robot_camera
+    np.testing.assert_allclose(used, perturb(truth, err_m, err_rad, session.seed), atol=1e-12)
+    assert np.linalg.norm(used[:3, 3] - truth[:3, 3]) > err_m / 2  # rotation moves it too
+    exact = session_replanner(
+        scene,
+        BreathingConfig(
+            session=replace(session, calibration_error_m=0.0, calibration_error_rad=0.0)
+        ),
+    )
+    np.testing.assert_array_equal(exact.T_robot_camera, truth)

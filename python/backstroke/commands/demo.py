@@ -451,6 +451,8 @@ def _run_breathing(args: argparse.Namespace) -> int:
         duration_s=args.duration,
         seed=args.seed,
         force_limit_n=args.force_limit_n,
+        calibration_error_m=args.calibration_error_mm / 1000.0,
+        calibration_error_rad=math.radians(args.calibration_error_deg),
         start_px=args.start,
         end_px=args.end,
         home_q_rad=body_home(scene_cfg, placement),

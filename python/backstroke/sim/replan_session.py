@@ -35,7 +35,14 @@ from .follow import FollowedSegment
 from .motion import CombinedDisplacement
 from .plan_frames import capture_plan_frames
 from .scene import Scene, SceneConfig, build_scene
-from .segments import SegmentPlanner, interpolate_poses, lifted, snap_end, start_retreat
+from .segments import (
+    SegmentPlanner,
+    interpolate_poses,
+    lifted,
+    perturb,
+    snap_end,
+    start_retreat,
+)
 from .session import (
     SessionConfig,
     SessionLog,
@@ -147,6 +154,27 @@ def _replan_config(cfg: BreathingConfig) -> ReplanConfig:
     return replace(cfg.replan_config, dt_s=s.scene.timestep_s)
 
 
+def session_replanner(scene: Scene, bc: BreathingConfig) -> Replanner:
+    """The session's replanner on ``scene``: the stroke between its markers (or the session's
+    pixels), the camera → robot transform with the session's calibration error on the true
+    one (as :func:`~.session.run_session` plans with it), the arm's shapes for the
+    self-filter."""
+    cfg = bc.session
+    start_px, end_px = _stroke_start_end(scene, cfg)
+    T_used = perturb(
+        scene.T_base_camera, cfg.calibration_error_m, cfg.calibration_error_rad, cfg.seed
+    )
+    return Replanner(
+        scene.intrinsics(),
+        T_used,
+        UR3e(tcp=scene.config.T_flange_tcp),
+        start_px,
+        end_px,
+        _replan_config(bc),
+        arm_shapes=arm_shapes(scene),
+    )
+
+
 #: Room kept in the height field beyond the largest excursion of the moving skin (m).
 HEADROOM_MARGIN_M = 0.005
 
@@ -188,18 +216,8 @@ def run_breathing_session(
     home = np.asarray(cfg.home_q_rad, dtype=np.float64)
     scene.update_back(0.0)
     scene.set_joints(data, home)
-    T_ft = scene.config.T_flange_tcp
-    robot = UR3e(tcp=T_ft)
-    start_px, end_px = _stroke_start_end(scene, cfg)
-    replanner = Replanner(
-        scene.intrinsics(),
-        scene.T_base_camera,
-        robot,
-        start_px,
-        end_px,
-        _replan_config(bc),
-        arm_shapes=arm_shapes(scene),
-    )
+    replanner = session_replanner(scene, bc)
+    robot = replanner.robot
     camera = DepthCamera.of_scene(scene, noise=cfg.noise_model)
     try:
         frame, seen = capture_plan_frames(
@@ -568,7 +586,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
         scene=scene,
         frame=frame,  # type: ignore[arg-type]
         plan=plan,  # type: ignore[arg-type]
-        T_base_camera_used=scene.T_base_camera,
+        T_base_camera_used=np.asarray(replanner.T_robot_camera, dtype=np.float64),
         schedule=timed,
         log=log,
         strokes_planned=n_strokes,
