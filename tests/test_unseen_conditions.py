@@ -114,3 +114,78 @@ def test_breathing_session_plans_with_the_calibration_error_it_is_given() -> Non
         ),
     )
     np.testing.assert_array_equal(exact.T_robot_camera, truth)
+
+
+# --- the replanner on placements nobody had run ----------------------------------------------
+
+
+def _breathing_reference(scene_cfg: SceneConfig):  # type: ignore[no-untyped-def]
+    """The replanning session's start, without the physics: a breathing back, the 8 plan
+    frames as the session captures them, its replanner with the reference taken, a camera."""
+    import mujoco
+
+    from backstroke.sim.depth_camera import DepthCamera
+    from backstroke.sim.plan_frames import capture_plan_frames
+    from backstroke.sim.replan_session import BreathingConfig, session_replanner
+    from backstroke.sim.session import HOME_Q_RAD, SessionConfig
+
+    cfg = replace(scene_cfg, back=BackSurface(displacement=Breathing()))
+    scene = build_scene(cfg)
+    scene.update_back(0.0)
+    data = mujoco.MjData(scene.model)
+    scene.set_joints(data, np.asarray(HOME_Q_RAD))
+    cam = DepthCamera.of_scene(scene)
+    _, seen = capture_plan_frames(scene, cam, data, 8, 0, fps=30.0, max_motion_m=0.002)
+    session = SessionConfig(method="surface", speed_mps=0.085, scene=cfg)
+    rp = session_replanner(scene, BreathingConfig(session=session))
+    plan = rp.reference(seen.depth, 0.0)
+    return scene, data, cam, rp, plan, seen.depth
+
+
+def test_a_stroke_whose_last_step_is_a_sliver_is_still_followed() -> None:
+    """Camera 15 cm to the side: the surface plan of the session's frames ends 0.015 mm after
+    its last whole step. Before, the re-timing across that sliver of a knot put wrist 3 at
+    1.2× its acceleration limit and every frame of the stroke was refused (``joint_limits``,
+    then the stale stop after 0.53 s: the stroke never ran). Now the sliver is merged into
+    the step before it and the stroke is followed frame by frame."""
+    from backstroke import plan_stroke
+
+    scene, data, cam, rp, plan, depth = _breathing_reference(SceneConfig(camera_side_m=0.15))
+    try:
+        raw = plan_stroke(
+            depth, rp.intrinsics, rp.start_px, rp.end_px, T_robot_camera=rp.T_robot_camera
+        )
+        w = np.asarray(raw.waypoints_camera)
+        assert np.linalg.norm(w[-1] - w[-2]) < 0.1 * raw.step_m  # the case: a sliver
+        wp = np.asarray(plan.waypoints_camera)
+        last = float(np.linalg.norm(wp[-1] - wp[-2]))
+        assert plan.step_m <= last < 1.5 * plan.step_m
+        assert len(plan) == len(raw) - 1
+        np.testing.assert_array_equal(wp[-1], w[-1])  # the end stays where it was
+        np.testing.assert_array_equal(wp[:-1], w[:-2])
+        q0 = rp.robot.ik_path(np.asarray(plan.poses), np.array([0.2, -1.5, 1.5, -1.5, -1.6, 0]))
+        tr = rp.begin(0.0, q0[0])
+        kinds = []
+        for k, t in enumerate(np.arange(0.1, 2.5, 0.4)):
+            frame = cam.capture(data, seed=10 + k).depth
+            kinds.append(rp.update(frame, t, tr.q_rad[tr.index(t)], t).kind)
+        assert kinds == ["replanned"] * len(kinds)
+    finally:
+        cam.close()
+
+
+def test_guide_lines_lie_beside_the_stroke_whatever_the_camera_roll() -> None:
+    """A camera turned 90° about its optical axis sees the stroke along the image rows. Before,
+    the guide lines were shifted ±70 px in u — along the stroke line, where the arm hides them
+    (and beyond its ends); the replanned breathing gap was 2× the upright camera's (0.38 vs
+    0.18 mm RMS). Now they are shifted across the stroke."""
+    from backstroke.replan.replanner import _across_axis
+
+    assert _across_axis((424.7, 158.0), (423.5, 323.5)) == (1.0, 0.0)  # upright: unchanged
+    assert _across_axis((342.0, 238.3), (507.5, 239.5)) == (0.0, 1.0)
+    _, _, cam, rp, _, _ = _breathing_reference(SceneConfig(camera_roll_rad=math.pi / 2))
+    cam.close()
+    stroke_v = 0.5 * (rp.start_px[1] + rp.end_px[1])
+    rows = [float(np.mean(ln.pixels[0])) for ln in rp._lines]  # noqa: SLF001
+    assert len(rows) == 3
+    assert sorted(abs(r - stroke_v) for r in rows[1:]) == pytest.approx([70.0, 70.0], abs=2.0)

@@ -4,6 +4,7 @@ re-timing on the executing time law (a part of :class:`~.replanner.Replanner`)."
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +22,45 @@ F64 = NDArray[np.float64]
 _IK_MAX_STEP_RAD = np.full(6, DEFAULT_MAX_STEP_RAD)
 """(6,) the largest joint step between waypoints (rad), :meth:`UrArm.ik_path`'s default."""
 _IK_WEIGHTS = np.ones(6)
+
+
+#: A stroke's last step shorter than this fraction of the plan's step is merged into the one
+#: before it (see :func:`merged_short_end`).
+SHORT_END_FRACTION = 0.5
+
+
+def merged_short_end(plan: StrokePlan) -> StrokePlan:
+    """``plan`` without its second-to-last waypoint when the last step is shorter than
+    :data:`SHORT_END_FRACTION` of the plan's ``step_m`` (the remainder of the stroke's length
+    after whole steps; the end stays where it is).
+
+    A planner puts its waypoints every ``step_m`` and the end where it is, so the last step
+    can be any fraction of a step — 0.015 mm on the mannequin seen from a camera 15 cm to the
+    side. The re-timing interpolates the joints between waypoints (Hermite, tangents from the
+    neighbours): across a knot 70× shorter than the others, a 0.01° turn of the tool becomes a
+    joint acceleration spike (wrist 3 at 1.2× its limit at the stroke's end), and every frame
+    of the stroke was refused (``joint_limits``) until the stale stop. The merged last step is
+    1–1.5 steps long."""
+    n = len(plan)
+    if n < 3:
+        return plan
+    last = float(np.linalg.norm(plan.waypoints_camera[-1] - plan.waypoints_camera[-2]))
+    if not last < SHORT_END_FRACTION * plan.step_m:
+        return plan
+    keep = np.r_[0 : n - 2, n - 1]
+
+    def take(a: NDArray[np.generic]) -> NDArray[np.generic]:
+        out = np.array(a[keep])
+        out.flags.writeable = False
+        return out
+
+    fields = ("s_m", "waypoints_camera", "tilt_rad", "roll_rad", "normals_camera")
+    changed: dict[str, object] = {k: take(getattr(plan, k)) for k in fields}
+    changed.update(positions=take(plan.positions), poses=take(plan.poses))
+    changed["normals"] = take(plan.normals)
+    if plan.arc_m is not None:
+        changed["arc_m"] = take(plan.arc_m)
+    return replace(plan, **changed)  # type: ignore[arg-type]
 
 
 def _finite(name: str, v: object) -> float:

@@ -24,7 +24,7 @@ from ..scene import SelfFilter
 from ..sim.timing import JointTrajectory, time_parametrise
 from .config import ReplanConfig, ReplanEvent, ReplanResult
 from .offset_fit import TUKEY_ITERATIONS, TUKEY_MIN_SCALE_M, _Line, _line_pixels
-from .path import _PathMixin
+from .path import _PathMixin, merged_short_end
 from .splice import splice_within_limits
 
 __all__ = ["Replanner"]
@@ -66,6 +66,16 @@ def _pixel(name: str, px: object) -> tuple[float, float]:
     if arr.shape != (2,) or not np.isfinite(arr).all():
         raise InputError(f"{name} must be a finite (u, v) pixel, got {px!r}")
     return float(arr[0]), float(arr[1])
+
+
+def _across_axis(start: tuple[float, float], end: tuple[float, float]) -> tuple[float, float]:
+    """The image axis the guide lines are offset along: u (``(1, 0)``) for a stroke steeper
+    than 45° in the image (the paper's image-vertical strokes, unchanged), v (``(0, 1)``) for
+    a flatter one — a camera turned about its optical axis (portrait, 90°) sees the stroke
+    run along the image's rows, and guides shifted in u would lie on the stroke line itself,
+    where the arm hides them."""
+    du, dv = end[0] - start[0], end[1] - start[1]
+    return (1.0, 0.0) if abs(dv) >= abs(du) else (0.0, 1.0)
 
 
 def _link_chain(shapes: ArmShapes) -> _core.LinkChain:
@@ -206,7 +216,9 @@ class Replanner(_PathMixin):
         t_s = _finite("t_s", t_s)
         q = None if q_measured is None else _joints("q_measured", q_measured)
         sf = self._self_filter(q) if q is not None else None
-        plan = self._plan_line(depth, self.start_px, self.end_px, sf, lenient=False)
+        plan = merged_short_end(
+            self._plan_line(depth, self.start_px, self.end_px, sf, lenient=False)
+        )
         # The offset fit compares every line's profile with its reference cubic: for a surface
         # plan the stroke line's is the robust profile fit (the cubic method's), as the guides'.
         line_method = "cubic" if self.config.method == "surface" else self.config.method
@@ -216,9 +228,10 @@ class Replanner(_PathMixin):
             else self._plan_line(depth, self.start_px, self.end_px, sf, False, line_method)
         )
         lines = [self._line(self.start_px, self.end_px, ref.coefficients)]
+        across = _across_axis(self.start_px, self.end_px)
         for du in self.config.guide_offsets_px:
-            start = (self.start_px[0] + du, self.start_px[1])
-            end = (self.end_px[0] + du, self.end_px[1])
+            start = (self.start_px[0] + du * across[0], self.start_px[1] + du * across[1])
+            end = (self.end_px[0] + du * across[0], self.end_px[1] + du * across[1])
             try:
                 g = self._plan_line(depth, start, end, sf, False, line_method)
             except (FitError, InputError) as e:
