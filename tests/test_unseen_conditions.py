@@ -189,3 +189,69 @@ def test_guide_lines_lie_beside_the_stroke_whatever_the_camera_roll() -> None:
     rows = [float(np.mean(ln.pixels[0])) for ln in rp._lines]  # noqa: SLF001
     assert len(rows) == 3
     assert sorted(abs(r - stroke_v) for r in rows[1:]) == pytest.approx([70.0, 70.0], abs=2.0)
+
+
+def test_demo_says_why_a_far_off_calibration_left_nothing_to_measure(
+    tmp_path: object, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A 10 cm camera → robot error (a valid rigid transform, badly wrong): the pad never meets
+    the back, the force loop stops 0.6 s into the stroke and the arm retreats. Before, the
+    demo's last line (exit 2) said only "the strokes never touched the back; no force to
+    measure"; now it carries the stop and its reason."""
+    from backstroke.cli import main
+
+    argv = ["demo", "--method", "surface", "--strokes", "1", "--speed", "medium"]
+    argv += ["--calibration-error-mm", "100", "--out", str(tmp_path)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("backstroke demo: error: surface: ")
+    assert "no contact" in err and "retreated" in err and "nothing to measure" in err
+
+
+# --- whole sessions (slow) --------------------------------------------------------------------
+
+
+def _one_stroke(**scene: object):  # type: ignore[no-untyped-def]
+    from backstroke.force_loop import ForceLoopConfig
+    from backstroke.sim.force_control import ForceControlConfig
+    from backstroke.sim.session import SessionConfig
+
+    return SessionConfig(
+        method="surface",
+        speed_mps=0.085,
+        strokes=1,
+        scene=SceneConfig(**scene),  # type: ignore[arg-type]
+        force_control=ForceControlConfig(loop=ForceLoopConfig()),
+    )
+
+
+@pytest.mark.slow
+def test_replanned_stroke_from_a_camera_off_to_the_side_is_followed() -> None:
+    """Before: stopped after 0.53 s of refused frames (``joint_limits`` → ``stale``), no stroke
+    done. Measured after: gap 0.22 / 0.44 mm, θ 0.31 / 0.80°, force ≤ 3 N."""
+    from backstroke.sim.breathing_report import breathing_section
+    from backstroke.sim.replan_session import BreathingConfig, run_breathing_session
+
+    b = run_breathing_session(BreathingConfig(session=_one_stroke(camera_side_m=0.15)))
+    assert not b.result.stopped, b.result.stop_reason
+    assert b.result.strokes_done == 1
+    d = breathing_section(b)
+    assert d["gap_rms_mm"] < 0.5 and d["theta_error_max_deg"] < 2.0
+    assert d["contact_force_max_n"] < 5.0 and d["contact_lost_s"] == 0.0
+
+
+@pytest.mark.slow
+def test_a_person_leaning_away_25_mm_mid_stroke_stops_the_stroke_safely() -> None:
+    """Before: the height field ran out of room and the session died mid-stroke with an
+    InputError ("raise hfield_headroom_m"). Now the replanner refuses the jump (15 mm off the
+    reference), the stroke stops and the arm retreats; the force stays under the ceiling."""
+    from backstroke.sim.motion_report import motion_outcome
+    from backstroke.sim.replan_session import BreathingConfig, run_breathing_session
+
+    shift = PersonMotion("shift", -0.025, start_s=6.5)
+    b = run_breathing_session(BreathingConfig(session=_one_stroke(), motion=shift))
+    assert b.result.stopped
+    assert "replanning stopped the stroke" in b.result.stop_reason
+    out = motion_outcome(b)
+    assert out["motion_outcome"] == "stopped_and_retreated"
+    assert float(np.max(b.result.log.force_n)) < 10.0

@@ -178,6 +178,19 @@ def _force_session(args: argparse.Namespace, scene_cfg: Any = None) -> dict[str,
     return {"force_control": fc, "scene": scene}
 
 
+def _measured(method: str, result: Any, measure: Any) -> Any:
+    """``measure(result)``; when the session stopped before the pad had anything to measure
+    (e.g. a calibration error far enough that the pad never met the back: the force loop's
+    no-contact stop), the one-line refusal says why it stopped, not only that nothing was
+    measured."""
+    try:
+        return measure(result)
+    except InputError as e:
+        if not result.stopped:
+            raise
+        raise InputError(f"{method}: {result.stop_reason}; nothing to measure ({e})") from None
+
+
 def _force_report(section: dict[str, Any], result: Any, args: argparse.Namespace) -> None:
     """Adds the force error against --force-n to a method's report.json section."""
     from ..sim.force_metrics import force_metrics
@@ -321,7 +334,7 @@ def run(args: argparse.Namespace) -> int:
             if viewer is not None:
                 viewer.close()
         results[method] = r
-        metrics[method] = evaluate_session(r)
+        metrics[method] = _measured(method, r, evaluate_session)
         if viz is not None:
             viz.log_session(method, r)
         if r.plan_depth is not None and r.plan_depth.moved:
@@ -334,7 +347,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"wrote {video}", file=sys.stderr)
     doc = report_json(results, metrics, args.seed, speed)
     for method, r in results.items():
-        _force_report(doc[method], r, args)
+        _measured(method, r, lambda r, d=doc[method]: _force_report(d, r, args))
     doc.update(body_doc(placement, scene_cfg, None))
     if viz is not None:
         viz.close()
