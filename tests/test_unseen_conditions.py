@@ -208,6 +208,33 @@ def test_demo_says_why_a_far_off_calibration_left_nothing_to_measure(
     assert "no contact" in err and "retreated" in err and "nothing to measure" in err
 
 
+def test_a_camera_that_cannot_see_the_stroke_is_refused_naming_what_is_in_the_way() -> None:
+    """A stroke 100 mm beside the spine of ``male_middle_average_seated`` faces the robot: the
+    D435, 0.52 m along the back's normal at the stroke's middle, lands inside the robot's base.
+    Before, the session planned on the base's inside and refused with "the stroke's start
+    lies 0.158 m beyond the last valid depth sample … move the start pixel onto the back".
+    Now it names the robot part in the way, before any frame is taken; the demo's layouts
+    still pass (and every shipped sample's, midline and 40 mm beside it, with its home)."""
+    import mujoco
+
+    from backstroke.bodies import load_body
+    from backstroke.sim.body_scene import body_scene_config
+    from backstroke.sim.plan_frames import check_view
+    from backstroke.sim.session import HOME_Q_RAD
+
+    def view(cfg: SceneConfig) -> None:
+        scene = build_scene(cfg)
+        data = mujoco.MjData(scene.model)
+        scene.set_joints(data, np.asarray(HOME_Q_RAD))
+        check_view(scene, data)
+
+    for cfg in (SceneConfig(), SceneConfig(camera_side_m=0.15, camera_roll_rad=math.pi / 2)):
+        view(cfg)
+    body = load_body("sample:male_middle_average_seated", subdivisions=0)  # the raw mesh: fast
+    with pytest.raises(InputError, match="camera cannot see the stroke: (base|shoulder)_link"):
+        view(body_scene_config(body, offset_m=0.10)[0])
+
+
 # --- whole sessions (slow) --------------------------------------------------------------------
 
 

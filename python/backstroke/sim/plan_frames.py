@@ -10,13 +10,14 @@ seed, so one frame is exactly the single capture sessions made before.
 from __future__ import annotations
 
 import mujoco
+import numpy as np
 
 from ..errors import InputError
 from ..still import DEFAULT_MAX_MOTION_M, PlanDepth, earlier_frame_seed, plan_depth
 from .depth_camera import DepthCamera, DepthFrame
 from .scene import Scene
 
-__all__ = ["MAX_PLAN_FRAMES", "capture_plan_frames", "validate_plan_frames"]
+__all__ = ["MAX_PLAN_FRAMES", "capture_plan_frames", "check_view", "validate_plan_frames"]
 
 #: Most frames a plan may average (4 s at 30 Hz).
 MAX_PLAN_FRAMES = 120
@@ -43,6 +44,44 @@ def validate_plan_frames(frames: object, fps: object, max_motion_m: object) -> N
         raise InputError(f"plan_max_motion_m must lie in (0, 0.1) m, got {max_motion_m!r}")
 
 
+#: The ray's start in front of the lens (m): the camera's own housing is not in the way.
+_LENS_CLEARANCE_M = 0.03
+#: How far in front of a marker a hit still counts as the body seen there (m).
+_MARKER_TOLERANCE_M = 0.01
+
+
+def check_view(scene: Scene, data: mujoco.MjData) -> None:
+    """Raises :class:`InputError` (one line) unless the D435 sees every marker of the stroke,
+    with the arm where ``data`` has it: a ray from the lens to each marker must meet the back
+    (or the person's mesh) first. A layout that puts the camera inside the robot (a stroke far
+    to the side faces the robot, so the camera along its normal lands in the robot's base), or
+    the arm at home in front of the lens, is refused naming what is in the way, instead of
+    planning on the robot's inside ("0 valid samples", "beyond the last valid sample")."""
+    m = scene.model
+    mujoco.mj_forward(m, data)
+    eye = np.asarray(scene.T_world_camera[:3, 3], dtype=np.float64)
+    body = {scene.back_geom, scene.person_geom}
+    gid = np.zeros(1, np.int32)
+    for i, p in enumerate(scene.markers_world_m):
+        ray = np.asarray(p, dtype=np.float64) - eye
+        dist = float(np.linalg.norm(ray))
+        ray /= dist
+        start = eye + _LENS_CLEARANCE_M * ray
+        hit = mujoco.mj_ray(m, data, start, ray, None, 1, -1, gid)
+        g = int(gid[0])
+        if g < 0 or g in body or hit + _LENS_CLEARANCE_M >= dist - _MARKER_TOLERANCE_M:
+            continue
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or mujoco.mj_id2name(
+            m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])
+        )
+        raise InputError(
+            f"the camera cannot see the stroke: {name or f'geom {g}'} is in the way of marker "
+            f"{i + 1} ({hit + _LENS_CLEARANCE_M:.3f} m from the lens, the marker "
+            f"{dist:.3f} m; camera at ({eye[0]:.3f}, {eye[1]:.3f}, {eye[2]:.3f}) m in the "
+            "world); move the camera, the body or the stroke"
+        )
+
+
 def capture_plan_frames(
     scene: Scene,
     camera: DepthCamera,
@@ -58,6 +97,7 @@ def capture_plan_frames(
     frame (noise from ``seed``) and the depth to plan on (see the module doc). The back is left
     at ``t_s``'s shape."""
     validate_plan_frames(frames, fps, max_motion_m)
+    check_view(scene, data)
     moving = scene.back.displacement is not None
     shots: list[DepthFrame] = []
     for k in range(frames - 1, -1, -1):  # k frames before the latest
