@@ -282,3 +282,15 @@ def test_a_person_leaning_away_25_mm_mid_stroke_stops_the_stroke_safely() -> Non
     out = motion_outcome(b)
     assert out["motion_outcome"] == "stopped_and_retreated"
     assert float(np.max(b.result.log.force_n)) < 10.0
+
+
+def test_an_across_stroke_session_is_refused_saying_why() -> None:
+    """Before: ``body_scene_config(direction="across")`` laid the session's markers down the
+    torso from the across stroke's points, which collapsed onto one pixel: "start and end
+    pixels are 0.01 px apart"."""
+    from backstroke.bodies import load_body
+    from backstroke.sim.body_scene import body_scene_config
+
+    body = load_body("sample:male_middle_average_seated", subdivisions=0)
+    with pytest.raises(InputError, match="'across' stroke cannot be simulated"):
+        body_scene_config(body, direction="across", length_m=0.24)

@@ -53,6 +53,14 @@ def body_scene_config(
     ``camera_drop_m`` None: for a back leaning further forward than the mannequin's (10°),
     the camera is dropped to the height the mannequin's lean would give (else it would sit in
     the arm's home pose), looking down at the stroke's middle."""
+    if direction != "along":
+        # the scene's markers (and the evaluation between them) run down the torso at one
+        # lateral offset: an across stroke's would collapse onto one point
+        raise InputError(
+            f"a {direction!r} stroke cannot be simulated: the session's markers run down the "
+            "back (direction='along'); plan an across stroke on the frame with start/end "
+            "pixels, or measure it geometrically (population --geometric)"
+        )
     cfg = base or SceneConfig()
     dist = cfg.camera_distance_m if camera_distance_m is None else camera_distance_m
     line = stroke_points(body, offset_m, length_m, direction)
