@@ -13,6 +13,7 @@ from ..depth_io import load_depth
 from ..errors import InputError
 from ..frames import load_transform
 from ..plan import (
+    DEFAULT_EDGE_MARGIN_M,
     DEFAULT_MIN_BEND_RADIUS_M,
     DEFAULT_PAD_RADIUS_M,
     LATERAL,
@@ -104,6 +105,14 @@ def add_parser(sub: Any) -> None:
         f"{DEFAULT_MIN_BEND_RADIUS_M * 1000:.0f}; 0 accepts any bend",
     )
     p.add_argument(
+        "--edge-mm",
+        type=_args.non_negative_float,
+        default=DEFAULT_EDGE_MARGIN_M * 1000.0,
+        help="surface: refuse a path nearer than this to the back's edge on either side "
+        f"(mm; the pad would overhang the body), default {DEFAULT_EDGE_MARGIN_M * 1000:.0f}; "
+        "0 turns the check off",
+    )
+    p.add_argument(
         "--lateral",
         choices=LATERAL,
         default="constant",
@@ -159,8 +168,9 @@ def add_parser(sub: Any) -> None:
         "--trajectory-rate-hz",
         type=_args.positive_float,
         metavar="HZ",
-        help="points per second in the export (default 500, the servo rate; 20-50 keeps the "
-        "YAML small enough for `ros2 topic pub`)",
+        help="points per second in the export (default 500, the servo rate, also the most; "
+        "the nearest rate 500/k is taken and said; 20-50 keeps the YAML small enough for "
+        "`ros2 topic pub`)",
     )
     from . import _viz_args
 
@@ -278,6 +288,7 @@ def make_plan(args: argparse.Namespace) -> StrokePlan:
         press_depth_m=args.press_mm / 1000.0,
         pad_radius_m=args.pad_mm / 1000.0,
         min_bend_radius_m=args.min_bend_mm / 1000.0,
+        edge_margin_m=args.edge_mm / 1000.0,
     )
 
 
@@ -344,8 +355,12 @@ def run(args: argparse.Namespace) -> int:
         write_trajectory(traj, args.trajectory, arm)
         cruise = traj.cruise_speed_mps or speed
         slower = f" (joint limits; {speed * 100:.1f} asked)" if cruise < speed * 0.999 else ""
+        rate = ""
+        if args.trajectory_rate_hz is not None and len(traj) > 1:
+            step_s = float(traj.time_from_start_ns[1] - traj.time_from_start_ns[0]) * 1e-9
+            rate = f" ({1.0 / step_s:g} points/s, {step_s * 1e3:g} ms apart)"
         print(
-            f"wrote {args.trajectory}: {len(traj)} points over {traj.duration_s:.3f} s, "
+            f"wrote {args.trajectory}: {len(traj)} points{rate} over {traj.duration_s:.3f} s, "
             f"cruising at {cruise * 100:.2f} cm/s{slower}, within the URDF's limits",
             file=sys.stderr,
         )
