@@ -143,11 +143,12 @@ def _breathing_reference(scene_cfg: SceneConfig):  # type: ignore[no-untyped-def
 
 
 def test_a_stroke_whose_last_step_is_a_sliver_is_still_followed() -> None:
-    """Camera 15 cm to the side: the surface plan of the session's frames ends 0.015 mm after
+    """Camera 15 cm to the side: the surface plan of the session's frames ended 0.015 mm after
     its last whole step. Before, the re-timing across that sliver of a knot put wrist 3 at
     1.2× its acceleration limit and every frame of the stroke was refused (``joint_limits``,
-    then the stale stop after 0.53 s: the stroke never ran). Now the sliver is merged into
-    the step before it and the stroke is followed frame by frame."""
+    then the stale stop after 0.53 s: the stroke never ran). Now the core shares a remainder
+    under half a step with the step before it (two steps of (step + rest) / 2), and the
+    stroke is followed frame by frame."""
     from backstroke import plan_stroke
 
     scene, data, cam, rp, plan, depth = _breathing_reference(SceneConfig(camera_side_m=0.15))
@@ -156,13 +157,12 @@ def test_a_stroke_whose_last_step_is_a_sliver_is_still_followed() -> None:
             depth, rp.intrinsics, rp.start_px, rp.end_px, T_robot_camera=rp.T_robot_camera
         )
         w = np.asarray(raw.waypoints_camera)
-        assert np.linalg.norm(w[-1] - w[-2]) < 0.1 * raw.step_m  # the case: a sliver
+        steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
+        assert steps.min() >= 0.5 * raw.step_m - 1e-5  # no sliver anywhere
+        assert steps[-1] < 0.99 * raw.step_m  # the case: a remainder, shared
+        assert abs(steps[-1] - steps[-2]) < 1e-5
         wp = np.asarray(plan.waypoints_camera)
-        last = float(np.linalg.norm(wp[-1] - wp[-2]))
-        assert plan.step_m <= last < 1.5 * plan.step_m
-        assert len(plan) == len(raw) - 1
-        np.testing.assert_array_equal(wp[-1], w[-1])  # the end stays where it was
-        np.testing.assert_array_equal(wp[:-1], w[:-2])
+        np.testing.assert_array_equal(wp, w)  # nothing left for the replanner to merge
         q0 = rp.robot.ik_path(np.asarray(plan.poses), np.array([0.2, -1.5, 1.5, -1.5, -1.6, 0]))
         tr = rp.begin(0.0, q0[0])
         kinds = []

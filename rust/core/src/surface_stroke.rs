@@ -250,7 +250,13 @@ fn plan_on_surface_impl(
     }
     let n = (length / config.step_m + 1e-9).floor() as usize;
     let mut arc_m: Vec<f64> = (0..=n).map(|i| i as f64 * config.step_m).collect();
-    if length - n as f64 * config.step_m > 1e-9 {
+    let rest = length - n as f64 * config.step_m;
+    if rest > 1e-9 {
+        if rest < 0.5 * config.step_m && n >= 1 {
+            // A sliver of a last step (the tool turning within micrometres: a spike in the
+            // joints' acceleration) is shared with the step before: two of (step + rest) / 2.
+            arc_m[n] = (n - 1) as f64 * config.step_m + 0.5 * (config.step_m + rest);
+        }
         arc_m.push(length);
     }
     let mut ab = Vec::with_capacity(arc_m.len());
@@ -473,11 +479,9 @@ mod tests {
             );
         }
         for w in plan.waypoints_camera.windows(2) {
-            assert!(
-                (w[1] - w[0]).norm() <= 0.001 + 1e-5,
-                "{}",
-                (w[1] - w[0]).norm()
-            );
+            // 1 mm steps; the last two share a remainder under half a step (no sliver)
+            let step = (w[1] - w[0]).norm();
+            assert!((0.0005 - 1e-5..=0.001 + 1e-5).contains(&step), "{step}");
         }
         assert!(
             plan.roll_rad.iter().any(|r| r.abs() > 0.02),
