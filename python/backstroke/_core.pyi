@@ -81,6 +81,7 @@ def plan_surface_stroke(
     stride_px: float = 1.0,
     penalty: float | None = None,
     adaptive_penalty: bool = True,
+    local_penalty: bool | None = None,
     min_bend_radius_m: float | None = None,
     robot_capsules: tuple[list[_ShapeTuple], NDArray[np.float64], NDArray[np.float64], float]
     | None = None,

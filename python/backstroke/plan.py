@@ -41,6 +41,10 @@ DEFAULT_KNOT_M = 0.01
 #: (one D435 frame at 0.55 m); refits scale it with the squared residual scale unless
 #: ``adaptive_penalty=False``.
 DEFAULT_PENALTY = 0.05
+#: Whether the surface's last robust refit lowers its penalty (to a quarter at most) where
+#: the previous fit's residuals show local structure beyond the noise (README, "Unseen
+#: bodies"); the core's ``SurfaceConfig::local_penalty``.
+DEFAULT_LOCAL_PENALTY = False
 #: The tightest bend of the back along the path the pad follows (m): a surface plan whose
 #: tool normal turns faster than a bend of this radius (19° within 10 mm of path) is refused
 #: with a FitError naming where — a fold or crease of the skin. The sharpest bend on the
@@ -250,6 +254,7 @@ def plan_stroke(
     knot_m: float = DEFAULT_KNOT_M,
     penalty: float = DEFAULT_PENALTY,
     adaptive_penalty: bool = True,
+    local_penalty: bool = DEFAULT_LOCAL_PENALTY,
     min_bend_radius_m: float = DEFAULT_MIN_BEND_RADIUS_M,
 ) -> StrokePlan:
     """Plans a stroke from pixel ``start`` to pixel ``end`` (each (u, v)) on a depth frame.
@@ -258,7 +263,8 @@ def plan_stroke(
     are holes. ``method``: ``"surface"`` (default) fits the back within ``band_m`` across the
     path and ``margin_m`` beyond its ends as one smooth surface (B-spline, knots ``knot_m``
     apart, third-difference ``penalty`` at a 1 mm residual scale, scaled with the squared
-    residual scale of each refit when ``adaptive_penalty``; robust to holes, flying pixels,
+    residual scale of each refit when ``adaptive_penalty``, lowered where the residuals show
+    the back's local detail when ``local_penalty``; robust to holes, flying pixels,
     the wall, a hand or the arm) and places waypoints
     every ``step_m`` of arc length along the path on it, the tool's z along the inward normal
     averaged over the pad (``pad_radius_m``), y along the path; ``via`` pixels make the path a
@@ -304,6 +310,7 @@ def plan_stroke(
             ),
             self_filter,
             adaptive_penalty,
+            local_penalty,
         )
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -421,6 +428,7 @@ def _plan_surface(
     numbers: tuple[object, ...],
     self_filter: SelfFilter | None,
     adaptive_penalty: object,
+    local_penalty: object = DEFAULT_LOCAL_PENALTY,
 ) -> StrokePlan:
     """``plan_stroke(method="surface")``: the arguments checked as there (the common case —
     a native uint16/float32 frame of the right shape, float settings, pixel tuples of floats
@@ -460,6 +468,7 @@ def _plan_surface(
         if type(adaptive_penalty) is bool
         else _flag("adaptive_penalty", adaptive_penalty)
     )
+    local = local_penalty if type(local_penalty) is bool else _flag("local_penalty", local_penalty)
     # lateral and band_px shape the cubic/linear profile only (the surface's band is band_m),
     # but they are still checked, so a typo is refused whatever the method.
     if lateral not in LATERAL:
@@ -500,6 +509,7 @@ def _plan_surface(
         max_extrapolation_m=max_extra,
         penalty=penalty,
         adaptive_penalty=adaptive,
+        local_penalty=local,
         min_bend_radius_m=min_bend,
         robot_capsules=capsules,
         transform=transform,

@@ -126,7 +126,7 @@ fn plan_dict<'py>(
 #[pyo3(signature = (depth, intrinsics, depth_scale, pixels, *, step_m, band_m, margin_m,
     knot_m, pad_radius_m, min_depth_m, max_depth_m, press_depth_m, min_points, max_gap_m,
     max_extrapolation_m, stride_px = 1.0, penalty = None, adaptive_penalty = true,
-    min_bend_radius_m = None, robot_capsules = None, transform = None))]
+    local_penalty = None, min_bend_radius_m = None, robot_capsules = None, transform = None))]
 #[allow(clippy::too_many_arguments)]
 fn py_plan_surface_stroke<'py>(
     py: Python<'py>,
@@ -148,6 +148,7 @@ fn py_plan_surface_stroke<'py>(
     stride_px: f64,
     penalty: Option<f64>,
     adaptive_penalty: bool,
+    local_penalty: Option<bool>,
     min_bend_radius_m: Option<f64>,
     robot_capsules: Option<FilterArgs<'py>>,
     transform: Option<PyReadonlyArray2<'py, f64>>,
@@ -180,6 +181,7 @@ fn py_plan_surface_stroke<'py>(
             stride_px,
             penalty: penalty.unwrap_or(SurfaceConfig::default().penalty),
             adaptive_penalty,
+            local_penalty: local_penalty.unwrap_or(SurfaceConfig::default().local_penalty),
             ..SurfaceConfig::default()
         },
         step_m,

@@ -24,6 +24,7 @@
 mod band;
 mod cast;
 pub mod curve;
+pub mod penalty;
 mod robust;
 pub mod spline;
 
@@ -88,6 +89,9 @@ pub struct SurfaceConfig {
     /// Refits scale the penalty with the squared residual scale (see
     /// [`noise_scaled_penalty`]); false keeps `penalty` for every fit.
     pub adaptive_penalty: bool,
+    /// The last robust refit lowers the penalty (to a quarter at most) where the previous
+    /// fit's residuals show local structure beyond the noise ([`penalty`]).
+    pub local_penalty: bool,
     /// Robust reweighting rounds after the first fit.
     pub robust_iterations: usize,
     /// Depths accepted (metres).
@@ -117,6 +121,7 @@ impl Default for SurfaceConfig {
             knot_m: 0.01,
             penalty: 0.05,
             adaptive_penalty: true,
+            local_penalty: false,
             robust_iterations: 2,
             depth_range: DepthRange::default(),
             min_points: 50,
@@ -425,6 +430,7 @@ impl Surface {
             axes: (ax, bx),
             penalty: config.penalty,
             adaptive_penalty: config.adaptive_penalty,
+            local_penalty: config.local_penalty,
             n_valid: n_points,
         };
         let buf = &mut ws.fit;

@@ -2,6 +2,7 @@
 //! each round computes every member's residual against the previous fit, its weight and its
 //! cell's weighted sums in one pass, without materialising the residuals.
 
+use super::penalty;
 use super::spline::{self, Axis, HeightField, Sample};
 use crate::error::Result;
 
@@ -32,6 +33,9 @@ pub(super) struct FitBuffers {
     /// Per coefficient row and cell column, `Σ_c coef·B_c` and `Σ_c coef·B'_c`.
     rows: Vec<[f64; 2]>,
     abs: Vec<u64>,
+    /// Per knot cell `[Σ w r, Σ w]` and per coefficient the local penalty's factor.
+    cells: Vec<[f64; 2]>,
+    factors: Vec<f64>,
 }
 
 impl Bins {
@@ -62,6 +66,35 @@ impl Bins {
 
     fn len(&self) -> usize {
         self.n[0] * self.n[1]
+    }
+
+    /// Per knot cell of `a × b`, the residuals' sums `[Σ w r, Σ w]` against the cells'
+    /// linearised fit `planes`, from the weighted sums `acc` (the residual is linear in the
+    /// sample, so the cell's sums give its sum exactly), into `out`.
+    fn knot_cell_sums(
+        &self,
+        acc: &Accumulator,
+        planes: &[[f64; 5]],
+        intervals: [usize; 2],
+        out: &mut Vec<[f64; 2]>,
+    ) {
+        out.clear();
+        out.resize(intervals[0] * intervals[1], [0.0; 2]);
+        let n1 = self.n[1];
+        for (ca, &(_, ia, _, _)) in self.centre_a.iter().enumerate() {
+            for (cb, &(_, ib, _, _)) in self.centre_b.iter().enumerate() {
+                let k = ca * n1 + cb;
+                let [sa, sb, sh, sw] = acc.0[k];
+                if sw <= 0.0 {
+                    continue;
+                }
+                let p = &planes[k];
+                let sr = sh - p[2] * sw - p[3] * (sa - p[0] * sw) - p[4] * (sb - p[1] * sw);
+                let cell = &mut out[ia * intervals[1] + ib];
+                cell[0] += sr;
+                cell[1] += sw;
+            }
+        }
     }
 
     /// The cell holding plane coordinates `q`.
@@ -177,6 +210,8 @@ pub(super) struct Robust<'a> {
     pub penalty: f64,
     /// Refits scale `penalty` with the residuals' variance ([`super::noise_scaled_penalty`]).
     pub adaptive_penalty: bool,
+    /// The last refit's penalty follows the residuals' local structure ([`penalty`]).
+    pub local_penalty: bool,
     /// Valid samples (the MAD's stride is over every sample, `n_valid / MAD_SAMPLES`).
     pub n_valid: usize,
 }
@@ -194,12 +229,24 @@ impl Robust<'_> {
         lambda: f64,
         buf: &mut FitBuffers,
     ) -> Result<HeightField> {
+        self.fit_local(acc, lambda, false, buf)
+    }
+
+    /// [`Self::fit_with`], the penalty weighted by `buf.factors` when `local`.
+    fn fit_local(
+        &self,
+        acc: &mut Accumulator,
+        lambda: f64,
+        local: bool,
+        buf: &mut FitBuffers,
+    ) -> Result<HeightField> {
         acc.take_into(&mut buf.samples);
         spline::fit_into(
             self.axes.0,
             self.axes.1,
             &buf.samples,
             lambda,
+            local.then_some(&buf.factors[..]),
             &mut buf.band,
         )
     }
@@ -221,7 +268,7 @@ impl Robust<'_> {
         let mut scale = MIN_SCALE_M;
         let mut abs = std::mem::take(&mut buf.abs);
         let mut planes = std::mem::take(&mut buf.planes);
-        for _ in 0..rounds {
+        for round in 0..rounds {
             self.bins.planes_into(&field, &mut planes, &mut buf.rows);
             // The scale from at most ~4,000 members (every k-th): a MAD needs no more.
             abs.clear();
@@ -253,7 +300,15 @@ impl Robust<'_> {
                 }
             }
             let lambda = super::scaled_penalty(self.penalty, self.adaptive_penalty, mad_m);
-            field = self.fit_with(acc, lambda, buf)?;
+            // The last refit's penalty yields where the previous fit left structure.
+            let local = self.local_penalty && round + 1 == rounds;
+            if local {
+                let (a, b) = self.axes;
+                self.bins
+                    .knot_cell_sums(acc, &planes, [a.intervals, b.intervals], &mut buf.cells);
+                penalty::factors(a, b, &buf.cells, &mut buf.factors);
+            }
+            field = self.fit_local(acc, lambda, local, buf)?;
         }
         buf.abs = abs;
         buf.planes = planes;

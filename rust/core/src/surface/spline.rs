@@ -210,7 +210,20 @@ impl<'m> Banded<'m> {
 /// Fits the height field on the grid `a × b` to `samples` with penalty weight `lambda`
 /// (relative: multiplied by the mean data weight per coefficient).
 pub fn fit(a: Axis, b: Axis, samples: &[Sample], lambda: f64) -> Result<HeightField> {
-    fit_into(a, b, samples, lambda, &mut Vec::new())
+    fit_into(a, b, samples, lambda, None, &mut Vec::new())
+}
+
+/// [`fit`] with the penalty weighted locally: `factors` (one per coefficient, `i·nb + j`,
+/// each in `(0, 1]`) scale every third difference by the mean of its four coefficients'
+/// factors (see `surface::penalty`).
+pub fn fit_local(
+    a: Axis,
+    b: Axis,
+    samples: &[Sample],
+    lambda: f64,
+    factors: &[f64],
+) -> Result<HeightField> {
+    fit_into(a, b, samples, lambda, Some(factors), &mut Vec::new())
 }
 
 /// [`fit`] with the normal equations' storage taken from `band` (kept for the next fit: no
@@ -221,14 +234,15 @@ pub(super) fn fit_into(
     b: Axis,
     samples: &[Sample],
     lambda: f64,
+    factors: Option<&[f64]>,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { fit_avx2(a, b, samples, lambda, band) };
+        return unsafe { fit_avx2(a, b, samples, lambda, factors, band) };
     }
-    fit_impl(a, b, samples, lambda, band)
+    fit_impl(a, b, samples, lambda, factors, band)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -238,9 +252,10 @@ fn fit_avx2(
     b: Axis,
     samples: &[Sample],
     lambda: f64,
+    factors: Option<&[f64]>,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
-    fit_impl(a, b, samples, lambda, band)
+    fit_impl(a, b, samples, lambda, factors, band)
 }
 
 #[inline(always)]
@@ -249,10 +264,16 @@ fn fit_impl(
     b: Axis,
     samples: &[Sample],
     lambda: f64,
+    factors: Option<&[f64]>,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
     let (na, nb) = (a.len(), b.len());
     let n = na * nb;
+    if factors.is_some_and(|f| f.len() != n) {
+        return Err(Error::DegenerateFit {
+            reason: "the local penalty's factors do not match the surface's coefficients".into(),
+        });
+    }
     let bw = 3 * nb + 3;
     let mut normal = Banded::new(n, bw, band);
     let mut rhs = vec![0.0; n];
@@ -301,13 +322,17 @@ fn fit_impl(
     }
     // Third differences along a (stride nb) and along b (stride 1), whose null space holds
     // every quadratic (so the penalty does not flatten the back's curvature), plus a tiny
-    // ridge.
+    // ridge. With local `factors`, each difference weighs the mean of its coefficients'.
     let lam = lambda * total_w / n as f64;
     let ridge = 1e-10 * total_w / n as f64;
     let mut pen = |i0: usize, stride: usize| {
         // DᵀD for the difference −c[i0] + 3 c[i0+s] − 3 c[i0+2s] + c[i0+3s].
         let ix = [i0, i0 + stride, i0 + 2 * stride, i0 + 3 * stride];
         let co = [-1.0, 3.0, -3.0, 1.0];
+        let lam = match factors {
+            Some(f) => lam * 0.25 * (f[ix[0]] + f[ix[1]] + f[ix[2]] + f[ix[3]]),
+            None => lam,
+        };
         for p in 0..4 {
             for q in p..4 {
                 normal.add(ix[p], ix[q], lam * co[p] * co[q]);
