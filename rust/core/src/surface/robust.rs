@@ -301,7 +301,10 @@ impl Robust<'_> {
             }
             let lambda = super::scaled_penalty(self.penalty, self.adaptive_penalty, mad_m);
             // The last refit's penalty yields where the previous fit left structure.
-            let local = self.local_penalty && round + 1 == rounds;
+            // On exact depth (a residual scale at the penalty's floor) the residuals' structure
+            // is the rendering's facets, not a noise-limited bias: the penalty stays.
+            let local =
+                self.local_penalty && round + 1 == rounds && mad_m > super::PENALTY_MIN_SCALE_M;
             if local {
                 let (a, b) = self.axes;
                 self.bins
