@@ -182,7 +182,7 @@ mod tests {
 
     /// A back seen from 0.55 m as the height field `z = g(x, y)` (camera frame, metres):
     /// per pixel the ray's hit by fixed-point iteration, plus Gaussian noise of `sigma_m`
-    /// (a fixed xorshift draw of `seed`).
+    /// (a fixed xorshift draw of `seed`); beyond the back a hole.
     fn render(k: &Intrinsics, g: &dyn Fn(f64, f64) -> f64, sigma_m: f64, seed: u64) -> Array2<f32> {
         let mut state = 0x9e37_79b9_7f4a_7c15u64 ^ seed.wrapping_mul(0x2545_f491_4f6c_dd1d);
         let mut u01 = move || {
@@ -195,7 +195,7 @@ mod tests {
             let (xn, yn) = ((u as f64 - k.ppx) / k.fx, (v as f64 - k.ppy) / k.fy);
             let (u1, u2) = (u01(), u01());
             if xn.abs() > 0.25 || yn.abs() > 0.3 {
-                return 0.0; // beyond the back: a hole
+                return 0.0;
             }
             let mut z = 0.55;
             for _ in 0..30 {
@@ -241,46 +241,96 @@ mod tests {
         (sum / plan.normals_camera.len() as f64, max)
     }
 
+    /// Mean of the means and max of the maxima over three noise draws of `sigma_m`.
+    fn errors3(g: &dyn Fn(f64, f64) -> f64, sigma_m: f64, x_m: f64, local: bool) -> (f64, f64) {
+        let k = camera();
+        (0..3).fold((0.0, 0.0f64), |(m, x), seed| {
+            let (a, b) = errors(&k, &render(&k, g, sigma_m, seed), g, x_m, local);
+            (m + a / 3.0, x.max(b))
+        })
+    }
+
     fn camera() -> Intrinsics {
         Intrinsics::new(848, 480, 426.0, 426.0, 424.0, 240.0).unwrap()
     }
 
-    /// A curved back (quadratic, 0.55 m away).
+    /// A curved back (quadratic), 0.55 m away.
     fn smooth(x: f64, y: f64) -> f64 {
         0.55 + 1.5 * x * x + 0.4 * y * y + 0.1 * x * y
     }
 
-    /// The same back with a narrow spine groove along y (2 mm deep, σ 6 mm wide).
-    fn grooved(x: f64, y: f64) -> f64 {
-        smooth(x, y) + 0.002 * (-x * x / (2.0 * 0.006 * 0.006)).exp()
+    /// Noise of 8 averaged D435 frames at 0.55 m, and of one (metres).
+    const SIGMA_8: f64 = 0.0004;
+    const SIGMA_1: f64 = 0.001;
+
+    #[test]
+    fn a_narrow_groove_or_ridge_is_followed_closer() {
+        // A spine groove along the path, 6 mm beside it (2 mm deep, σ 8 mm wide), and a ridge
+        // across the path (a shoulder blade's edge: 2 mm high, σ 8 mm wide): on 8 averaged
+        // frames the fixed penalty's bias dominates there (measured: groove 3.04° → 2.86°
+        // mean, ridge 0.50° / 3.49° → 0.43° / 3.27°).
+        let groove =
+            |x: f64, y: f64| smooth(x, y) + 0.002 * (-x * x / (2.0 * 0.008f64.powi(2))).exp();
+        let ridge =
+            |x: f64, y: f64| smooth(x, y) + 0.002 * (-y * y / (2.0 * 0.008f64.powi(2))).exp();
+        let (old, new) = (
+            errors3(&groove, SIGMA_8, 0.006, false),
+            errors3(&groove, SIGMA_8, 0.006, true),
+        );
+        assert!(
+            new.0 < 0.97 * old.0 && new.1 < old.1,
+            "groove {old:?} → {new:?}"
+        );
+        let (old, new) = (
+            errors3(&ridge, SIGMA_8, 0.006, false),
+            errors3(&ridge, SIGMA_8, 0.006, true),
+        );
+        assert!(
+            new.0 < 0.92 * old.0 && new.1 < 0.97 * old.1,
+            "ridge {old:?} → {new:?}"
+        );
     }
 
     #[test]
-    fn measure() {
+    fn a_smooth_back_keeps_its_fit_to_the_noise() {
+        for sigma in [SIGMA_8, SIGMA_1] {
+            let (old, new) = (
+                errors3(&smooth, sigma, 0.006, false),
+                errors3(&smooth, sigma, 0.006, true),
+            );
+            assert!(
+                (new.0 - old.0).abs() < 0.01 && (new.1 - old.1).abs() < 0.03,
+                "σ {sigma}: {old:?} → {new:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_outlier_cluster_is_not_followed() {
+        // Half the pixels of a 2 cm disc on the path 4 mm nearer (flying pixels, a speckle
+        // cluster): the biweight drops them, and the local penalty does not read them as
+        // detail.
         let k = camera();
-        for (w, dd, along) in [
-            (0.006, 0.0015, false),
-            (0.008, 0.002, false),
-            (0.006, 0.002, true),
-            (0.008, 0.002, true),
-        ] {
-            let g = move |x: f64, y: f64| {
-                let t = if along { x } else { y };
-                smooth(x, y) + dd * (-t * t / (2.0 * w * w)).exp()
-            };
-            for sigma in [0.0, 0.0004, 0.001] {
-                for x in [0.0, 0.006] {
-                    let (mut o, mut n) = ((0.0, 0.0), (0.0, 0.0));
-                    for seed in 0..3 {
-                        let d = render(&k, &g, sigma, seed);
-                        let a = errors(&k, &d, &g, x, false);
-                        let b = errors(&k, &d, &g, x, true);
-                        o = (o.0 + a.0 / 3.0, f64::max(o.1, a.1));
-                        n = (n.0 + b.0 / 3.0, f64::max(n.1, b.1));
-                    }
-                    println!("w {w} d {dd} along {along} sigma {sigma} x {x}: old {:.3}/{:.3} new {:.3}/{:.3}", o.0, o.1, n.0, n.1);
-                }
+        let clean = render(&k, &smooth, SIGMA_8, 0);
+        let mut speckled = clean.clone();
+        let mut state = 77u64;
+        for ((v, u), z) in speckled.indexed_iter_mut() {
+            let (x, y) = (
+                (u as f64 - k.ppx) / k.fx * 0.55,
+                (v as f64 - k.ppy) / k.fy * 0.55,
+            );
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            if (x - 0.006).powi(2) + y * y < 0.01f64.powi(2) && state.is_multiple_of(2) {
+                *z -= 0.004;
             }
         }
+        let base = errors(&k, &clean, &smooth, 0.006, true);
+        let with = errors(&k, &speckled, &smooth, 0.006, true);
+        assert!(
+            with.0 < base.0 + 0.03 && with.1 < base.1 + 0.05,
+            "{base:?} → {with:?}"
+        );
     }
 }
