@@ -191,6 +191,7 @@ def test_a_fold_the_pad_cannot_follow_is_refused_and_where(tmp_path, capsys):
         ({"penalty": -1.0}, "penalty"),
         ({"penalty": "a"}, "penalty must be a number"),
         ({"adaptive_penalty": 1}, "adaptive_penalty must be True or False"),
+        ({"local_penalty": "yes"}, "local_penalty must be True or False"),
         ({"via": [(1e4, 3.0)]}, "via pixel 0"),
         ({"via": [(424.0, 100.0)]}, "path pixels 0 and 1"),
         ({"via": 5}, "via must be a sequence"),
@@ -298,3 +299,14 @@ def test_sweep_the_surface_beats_pca_on_one_and_on_eight_frames():
         surf = np.concatenate([e["surface"] for e in one])
         pca = np.concatenate([e["pca"] for e in one])
         assert surf.mean() < pca.mean() and surf.max() < pca.max() + 0.5, name
+
+
+def test_the_local_penalty_is_deterministic_and_close_to_the_global_one(noisy):
+    start, end = (424.0, 100.0), (424.0, 380.0)
+    glob = plan_stroke(noisy, K, start, end)
+    a = plan_stroke(noisy, K, start, end, local_penalty=True)
+    b = plan_stroke(noisy, K, start, end, local_penalty=True)
+    assert np.array_equal(a.normals_camera, b.normals_camera)
+    assert np.isfinite(a.normals_camera).all()
+    c = np.clip(np.sum(a.normals_camera * glob.normals_camera, axis=1), -1.0, 1.0)
+    assert np.degrees(np.arccos(c)).max() < 1.0
