@@ -171,6 +171,44 @@ pub enum Error {
         /// Minimum required.
         required: usize,
     },
+    /// The depth along the path reads, but outside the accepted range. When the readings
+    /// are no metric depth a camera gives (`unit`: beyond [`PLAUSIBLE_DEPTH_M`]), the frame's
+    /// unit is wrong (millimetres in a float frame, a wrong `depth_scale`): an input error;
+    /// otherwise the path is not on a surface within the range: a fit error.
+    #[error("only {valid} valid depth samples along the path ({sampled} sampled): {outside} read {side} than the accepted [{}, {}] m (median {median_m:.3} m) — {hint}", Num(*.min_m), Num(*.max_m))]
+    DepthOutOfRange {
+        /// Pixels sampled along the path.
+        sampled: usize,
+        /// Of them, readings within the range.
+        valid: usize,
+        /// Of them, readings outside the range on the `side` the median lies.
+        outside: usize,
+        /// `"farther"` or `"nearer"`.
+        side: &'static str,
+        /// Median of the out-of-range readings (metres, as the frame's unit was taken).
+        median_m: f64,
+        /// Nearest depth accepted (metres).
+        min_m: f64,
+        /// Farthest depth accepted (metres).
+        max_m: f64,
+        /// The readings are no metric depth (the frame's unit).
+        unit: bool,
+        /// What to check.
+        hint: &'static str,
+    },
+    /// Along a stretch of the path the back ends (or something lies on it) nearer than
+    /// `edge_margin_m` to one side: the pad would overhang the body's edge.
+    #[error("for {length_m:.3} m from {at_m:.3} m along the path the back ends within {edge_margin_m} m of it on the image's {towards} side (no inlier depth farther out): the pad would overhang the back's edge, or touch what lies there — move the path farther onto the back")]
+    NearEdge {
+        /// Where the stretch begins (metres along the path from its start pixel).
+        at_m: f64,
+        /// How long it is (metres).
+        length_m: f64,
+        /// The support required on each side (metres).
+        edge_margin_m: f64,
+        /// The image direction of the missing side: `left`, `right`, `top` or `bottom`.
+        towards: &'static str,
+    },
     /// A run of the stroke without depth data is longer than allowed.
     #[error("the profile has a {gap_m:.4} m stretch without depth data (allowed: {max_gap_m:.4} m); the fit would guess the back there")]
     DataGap {
@@ -344,13 +382,16 @@ impl Error {
             | Error::ArmShape { .. }
             | Error::NotRigid { .. }
             | Error::NonFiniteJoint { .. }
-            | Error::Coordinate { .. } => ErrorKind::Input,
+            | Error::Coordinate { .. }
+            | Error::DepthOutOfRange { unit: true, .. } => ErrorKind::Input,
             Error::TooFewPoints { .. }
             | Error::DataGap { .. }
             | Error::Extrapolation { .. }
             | Error::DegenerateFit { .. }
             | Error::OffSurface { .. }
-            | Error::TightBend { .. } => ErrorKind::Fit,
+            | Error::TightBend { .. }
+            | Error::NearEdge { .. }
+            | Error::DepthOutOfRange { unit: false, .. } => ErrorKind::Fit,
             Error::Unreachable { .. }
             | Error::JointLimit { .. }
             | Error::Jump { .. }
@@ -422,6 +463,10 @@ impl std::fmt::Display for Num {
         }
     }
 }
+
+/// Depths (metres) a depth camera can report: readings outside are no metric depth (a frame
+/// in millimetres reads hundreds of "metres", a `depth_scale` ten times too small centimetres).
+pub const PLAUSIBLE_DEPTH_M: std::ops::RangeInclusive<f64> = 0.03..=30.0;
 
 /// Result with the core's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
