@@ -14,7 +14,9 @@
 //! ([`K_SD`] standard deviations of a mean of `n` χ²₁), sets its factor
 //! `max(FLOOR, 1 / (1 + GAIN·e))` (1 where `e ≤ 0`), and each third difference of the penalty
 //! weighs the mean of its four coefficients' factors. Smooth backs keep the global penalty;
-//! the one fit this changes is the last one, so the plan costs no extra solve.
+//! the one fit this changes is the last one, so the plan costs no extra solve. On exact depth
+//! (a residual scale at the penalty's floor) the rule is off: the structure left there is the
+//! rendering's facets, not a noise-limited bias (README, "Unseen bodies").
 
 use super::spline::Axis;
 
@@ -34,8 +36,9 @@ pub const MIN_CELL_WEIGHT: f64 = 8.0;
 const CHI2_1_MEDIAN: f64 = 0.454_936;
 
 /// Per-coefficient penalty factors in `[FLOOR, 1]` (`i·nb + j`, as the field's coefficients)
-/// from the residual sums `cells[p·na_cells + q] = [Σ w r, Σ w]` of knot cell `(p, q)`
-/// (`p < a.intervals`, `q < b.intervals`), into `out`. All 1 when too few cells carry data.
+/// from the residual sums `cells[p·pb + q] = [Σ w r, Σ w]` of knot cell `(p, q)`
+/// (`p < a.intervals`, `q < pb = b.intervals`), into `out`. All 1 when too few cells carry
+/// data or their residuals are all zero.
 pub fn factors(a: Axis, b: Axis, cells: &[[f64; 2]], out: &mut Vec<f64>) {
     let (pa, pb) = (a.intervals, b.intervals);
     let (na, nb) = (a.len(), b.len());
