@@ -29,13 +29,20 @@ from ..still import PlanDepth
 from .back import NormalDisplacement
 from .breathing import Breathing
 from .clearance import arm_shapes, check_clearance, follow_lag_s
-from .depth_camera import D435_NOISE, DepthCamera
+from .depth_camera import DepthCamera
 from .faults import FaultPlan
 from .follow import FollowedSegment
 from .motion import CombinedDisplacement
 from .plan_frames import capture_plan_frames
-from .scene import Scene, build_scene
-from .segments import SegmentPlanner, interpolate_poses, lifted, snap_end, start_retreat
+from .scene import Scene, SceneConfig, build_scene
+from .segments import (
+    SegmentPlanner,
+    interpolate_poses,
+    lifted,
+    perturb,
+    snap_end,
+    start_retreat,
+)
 from .session import (
     SessionConfig,
     SessionLog,
@@ -132,7 +139,7 @@ def _replan_config(cfg: BreathingConfig) -> ReplanConfig:
         dt_s=s.scene.timestep_s,
         limits=s.limits,
         # noise-free rendered depth of a still back repeats itself; a real sensor never does
-        refuse_repeated_frames=s.depth_noise,
+        refuse_repeated_frames=s.noise_model is not None,
     )
     if cfg.replan_config is None:
         if cfg.motion is not None and cfg.follow_body:
@@ -145,6 +152,42 @@ def _replan_config(cfg: BreathingConfig) -> ReplanConfig:
             )
         return base
     return replace(cfg.replan_config, dt_s=s.scene.timestep_s)
+
+
+def session_replanner(scene: Scene, bc: BreathingConfig) -> Replanner:
+    """The session's replanner on ``scene``: the stroke between its markers (or the session's
+    pixels), the camera → robot transform with the session's calibration error on the true
+    one (as :func:`~.session.run_session` plans with it), the arm's shapes for the
+    self-filter."""
+    cfg = bc.session
+    start_px, end_px = _stroke_start_end(scene, cfg)
+    T_used = perturb(
+        scene.T_base_camera, cfg.calibration_error_m, cfg.calibration_error_rad, cfg.seed
+    )
+    return Replanner(
+        scene.intrinsics(),
+        T_used,
+        UR3e(tcp=scene.config.T_flange_tcp),
+        start_px,
+        end_px,
+        _replan_config(bc),
+        arm_shapes=arm_shapes(scene),
+    )
+
+
+#: Room kept in the height field beyond the largest excursion of the moving skin (m).
+HEADROOM_MARGIN_M = 0.005
+
+
+def headroom_m(scene: SceneConfig, moving: NormalDisplacement) -> float:
+    """The height field's elevation room (m) for a skin moving by ``moving``: the scene's, or
+    more when the skin moves further out or in (a deep breath, a sway, a shift away), so the
+    motion the session was given is the motion it simulates instead of stopping mid-stroke."""
+    reach = max(
+        float(getattr(moving, "max_outward_m", 0.0)),
+        float(getattr(moving, "max_inward_m", 0.0)),
+    )
+    return max(scene.hfield_headroom_m, reach + HEADROOM_MARGIN_M)
 
 
 def run_breathing_session(
@@ -165,25 +208,17 @@ def run_breathing_session(
     cfg = bc.session
     moving = bc.breathing if bc.motion is None else CombinedDisplacement((bc.breathing, bc.motion))
     back = replace(cfg.scene.back, displacement=moving)
-    scene = build_scene(replace(cfg.scene, back=back))
+    scene = build_scene(
+        replace(cfg.scene, back=back, hfield_headroom_m=headroom_m(cfg.scene, moving))
+    )
     m = scene.model
     data = mujoco.MjData(m)
     home = np.asarray(cfg.home_q_rad, dtype=np.float64)
     scene.update_back(0.0)
     scene.set_joints(data, home)
-    T_ft = scene.config.T_flange_tcp
-    robot = UR3e(tcp=T_ft)
-    start_px, end_px = _stroke_start_end(scene, cfg)
-    replanner = Replanner(
-        scene.intrinsics(),
-        scene.T_base_camera,
-        robot,
-        start_px,
-        end_px,
-        _replan_config(bc),
-        arm_shapes=arm_shapes(scene),
-    )
-    camera = DepthCamera.of_scene(scene, noise=D435_NOISE if cfg.depth_noise else None)
+    replanner = session_replanner(scene, bc)
+    robot = replanner.robot
+    camera = DepthCamera.of_scene(scene, noise=cfg.noise_model)
     try:
         frame, seen = capture_plan_frames(
             scene,
@@ -551,7 +586,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
         scene=scene,
         frame=frame,  # type: ignore[arg-type]
         plan=plan,  # type: ignore[arg-type]
-        T_base_camera_used=scene.T_base_camera,
+        T_base_camera_used=np.asarray(replanner.T_robot_camera, dtype=np.float64),
         schedule=timed,
         log=log,
         strokes_planned=n_strokes,

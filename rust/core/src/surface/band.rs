@@ -60,11 +60,12 @@ impl<'a, 'd> Sampler<'a, 'd> {
     #[inline(always)]
     fn sample(&self, u: f64, v: f64, z_at: &impl Fn(usize, usize) -> f64) -> Option<[f64; 3]> {
         // Nearest pixel; the cast truncates, which is rounding for u, v > −0.5 (and avoids a
-        // libm call per pixel). NaN fails the test.
+        // libm call per pixel). NaN fails the test. Through i64 (the cheaper conversion):
+        // the same index below 2⁶³, and beyond it one the image does not hold either way.
         if !(u > -0.5 && v > -0.5) {
             return None;
         }
-        let (iu, iv) = ((u + 0.5) as usize, (v + 0.5) as usize);
+        let (iu, iv) = ((u + 0.5) as i64 as usize, (v + 0.5) as i64 as usize);
         if iu >= self.ray_x.len() || iv >= self.ray_y.len() {
             return None;
         }
@@ -255,8 +256,14 @@ impl Regions {
         let (ni, nj) = (lattice.ni, lattice.nj);
         let p = &lattice.p;
         // spread(min(z, z')) = max(JUMP_M, stride·min(z, z')·tan 80° / f); a hole's NaN fails.
+        // `z` is a valid (positive) depth: the comparisons below are `min` and `max` exactly
+        // (a NaN `zm` picks `z`, as `min` does), without their NaN handling.
         let slope = stride * INCIDENCE_TAN / f;
-        let joined = |z: f64, zm: f64| (zm - z).abs() <= JUMP_M.max(slope * z.min(zm));
+        let joined = |z: f64, zm: f64| {
+            let lo = if zm < z { zm } else { z };
+            let s = slope * lo;
+            (zm - z).abs() <= if s > JUMP_M { s } else { JUMP_M }
+        };
         let mut parent = storage;
         parent.clear();
         parent.resize(p.len(), NO_REGION);
@@ -286,11 +293,11 @@ impl Regions {
             }
         }
         // Every pointer goes to a smaller index, already numbered: in place, in order. The
-        // moments of the current run of one region are summed in registers.
+        // moments and counts of the current run of one region are summed in registers.
         let mut label = parent;
-        let (mut size, mut near, mut moments) = (Vec::new(), Vec::new(), Vec::<Moments>::new());
+        let (mut near, mut moments) = (Vec::new(), Vec::<Moments>::new());
         let near_col: Vec<usize> = (0..nj).map(|jj| lattice.is_near(jj) as usize).collect();
-        let (mut run_label, mut run) = (NO_REGION, Moments::default());
+        let (mut run_label, mut run, mut run_near) = (NO_REGION, Moments::default(), 0);
         for i in 0..ni {
             for (jj, &is_near) in near_col.iter().enumerate() {
                 let k = i * nj + jj;
@@ -299,22 +306,21 @@ impl Regions {
                     continue;
                 }
                 let l = if up as usize == k {
-                    size.push(0);
                     near.push(0);
                     moments.push(Moments::default());
-                    (size.len() - 1) as u32
+                    (moments.len() - 1) as u32
                 } else {
                     label[up as usize]
                 };
                 label[k] = l;
-                size[l as usize] += 1;
-                near[l as usize] += is_near;
                 if l != run_label {
                     if run_label != NO_REGION {
                         moments[run_label as usize].merge(&run);
+                        near[run_label as usize] += run_near;
                     }
-                    (run_label, run) = (l, Moments::default());
+                    (run_label, run, run_near) = (l, Moments::default(), 0);
                 }
+                run_near += is_near;
                 let q = p[k];
                 run.add([
                     q[0] - reference[0],
@@ -325,7 +331,9 @@ impl Regions {
         }
         if run_label != NO_REGION {
             moments[run_label as usize].merge(&run);
+            near[run_label as usize] += run_near;
         }
+        let size = moments.iter().map(|m| m.n).collect();
         Self {
             label,
             size,
