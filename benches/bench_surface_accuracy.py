@@ -72,7 +72,7 @@ STROKES: tuple[tuple[str, str, float, float], ...] = (
     ("beside 35 cm", "along", 0.05, 0.35),
     ("across 24 cm", "across", 0.0, 0.24),
 )
-METHODS = ("surface", "surface_local", "pca", "local_quadratic", "cubic")
+METHODS = ("surface", "surface_global", "pca", "local_quadratic", "cubic")
 #: Frame kinds, in table order ("N frames" is labelled with the count).
 KINDS = ("1 frame", "N frames", "noise-free")
 
@@ -151,11 +151,12 @@ def measure_frame(
     peers: bool,
     max_nn: int,
     pad_radius_m: float,
-    local_penalty: bool = False,
+    global_penalty: bool = False,
 ) -> dict[str, F64]:
     """θ_error (deg) per waypoint of the surface plan on ``depth`` and, with ``peers``, of PCA
     normals, the local quadratic (both at the surface's waypoints) and the cubic; with
-    ``local_penalty`` also of the surface with ``local_penalty=True`` (``surface_local``)."""
+    ``global_penalty`` also of the surface with ``local_penalty=False`` (``surface_global``,
+    the rule before the local penalty)."""
     k = placement.intrinsics
     start, end = placement.start_px, placement.end_px
     out: dict[str, F64] = {}
@@ -164,15 +165,15 @@ def measure_frame(
     except backstroke.FitError:
         return {"surface": np.full(1, np.nan)}
     out["surface"] = _errors(body, T, surf.waypoints_camera, surf.normals_camera)
-    if local_penalty:
+    if global_penalty:
         try:
-            loc = backstroke.plan_stroke(
-                depth, k, start, end, pad_radius_m=pad_radius_m, local_penalty=True
+            glo = backstroke.plan_stroke(
+                depth, k, start, end, pad_radius_m=pad_radius_m, local_penalty=False
             )
         except backstroke.FitError:
-            out["surface_local"] = np.full(1, np.nan)
+            out["surface_global"] = np.full(1, np.nan)
         else:
-            out["surface_local"] = _errors(body, T, loc.waypoints_camera, loc.normals_camera)
+            out["surface_global"] = _errors(body, T, glo.waypoints_camera, glo.normals_camera)
     if not peers:
         return out
     try:
@@ -240,7 +241,7 @@ def body_cases(
     kinds: tuple[str, ...] = KINDS,
     subdivide: int = SUBDIVISIONS,
     pad_radius_m: float = backstroke.plan.DEFAULT_PAD_RADIUS_M,
-    local_penalty: bool = False,
+    global_penalty: bool = False,
 ) -> list[Case]:
     """Every stroke × camera × frame kind of one body (``spec`` as ``load_body`` reads it)."""
     from backstroke.sim.depth_camera import D435_NOISE
@@ -270,7 +271,7 @@ def body_cases(
                 peers=kind != "noise-free",
                 max_nn=max_nn,
                 pad_radius_m=0.0 if kind == "noise-free" else pad_radius_m,
-                local_penalty=local_penalty,
+                global_penalty=global_penalty,
             )
             worst = {
                 m: float(np.argmax(e) / max(len(e) - 1, 1))
@@ -422,9 +423,10 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=1, help="bodies measured at once")
     ap.add_argument("--json", help="write the tables here")
     ap.add_argument(
-        "--local-penalty",
+        "--global-penalty",
         action="store_true",
-        help="also the surface with local_penalty=True (surface_local), on the same frames",
+        help="also the surface with local_penalty=False (surface_global: the rule before the "
+        "local penalty), on the same frames",
     )
     ap.add_argument(
         "--cache-dir", help="keep each body's errors here (a rerun reuses them: same arguments)"
@@ -454,7 +456,7 @@ def main() -> int:
             "seed": args.seed,
             "max_nn": args.max_nn,
             "subdivide": args.subdivide,
-            "local_penalty": args.local_penalty,
+            "global_penalty": args.global_penalty,
         }
         for spec, name in specs
     ]
@@ -462,7 +464,7 @@ def main() -> int:
         os.makedirs(args.cache_dir, exist_ok=True)
         for job in jobs:
             key = f"{job['name']}_d{args.distance:.2f}_f{args.frames}_s{args.seed}_n{args.max_nn}"
-            key += "_local" if args.local_penalty else ""
+            key += "_global" if args.global_penalty else ""
             job["save"] = os.path.join(args.cache_dir, f"{key}_sub{args.subdivide}.json")
     t0 = time.perf_counter()
     cases, failed = run_isolated(jobs, args.jobs, verbose=True)

@@ -303,10 +303,31 @@ def test_sweep_the_surface_beats_pca_on_one_and_on_eight_frames():
 
 def test_the_local_penalty_is_deterministic_and_close_to_the_global_one(noisy):
     start, end = (424.0, 100.0), (424.0, 380.0)
-    glob = plan_stroke(noisy, K, start, end)
+    glob = plan_stroke(noisy, K, start, end, local_penalty=False)
     a = plan_stroke(noisy, K, start, end, local_penalty=True)
     b = plan_stroke(noisy, K, start, end, local_penalty=True)
     assert np.array_equal(a.normals_camera, b.normals_camera)
     assert np.isfinite(a.normals_camera).all()
     c = np.clip(np.sum(a.normals_camera * glob.normals_camera, axis=1), -1.0, 1.0)
     assert np.degrees(np.arccos(c)).max() < 1.0
+
+
+def test_the_local_penalty_acts_on_averaged_frames_only():
+    """One D435 frame (residual scale ~1 mm) keeps the global penalty bit for bit; the mean of
+    8 frames (~0.35 mm) gets the local one, deterministic and within a degree of the global."""
+    from backstroke.temporal import temporal_filter
+
+    start, end = (424.0, 100.0), (424.0, 380.0)
+    frames = [render_back(K, seed=40 + i) for i in range(8)]
+    one = frames[0]
+    d, g = plan_stroke(one, K, start, end), plan_stroke(one, K, start, end, local_penalty=False)
+    assert d.fit_rms_m > 0.0008
+    assert np.array_equal(d.normals_camera, g.normals_camera)
+    assert np.array_equal(d.waypoints_camera, g.waypoints_camera)
+    mean = temporal_filter(frames, K)
+    d = plan_stroke(mean, K, start, end)
+    g = plan_stroke(mean, K, start, end, local_penalty=False)
+    assert d.fit_rms_m < 0.0006
+    assert np.array_equal(d.normals_camera, plan_stroke(mean, K, start, end).normals_camera)
+    c = np.clip(np.sum(d.normals_camera * g.normals_camera, axis=1), -1.0, 1.0)
+    assert 0.0 < np.degrees(np.arccos(c)).max() < 1.0  # it acts, and not far

@@ -42,9 +42,10 @@ DEFAULT_KNOT_M = 0.01
 #: ``adaptive_penalty=False``.
 DEFAULT_PENALTY = 0.05
 #: Whether the surface's last robust refit lowers its penalty (to a quarter at most) where
-#: the previous fit's residuals show local structure beyond the noise (README, "Unseen
-#: bodies"); the core's ``SurfaceConfig::local_penalty``.
-DEFAULT_LOCAL_PENALTY = False
+#: the previous fit's residuals show local structure beyond the noise, on averaged frames
+#: (residual scale below 0.75 mm; a single D435 frame keeps the global penalty) (README,
+#: "Unseen bodies"); the core's ``SurfaceConfig::local_penalty``.
+DEFAULT_LOCAL_PENALTY = True
 #: The tightest bend of the back along the path the pad follows (m): a surface plan whose
 #: tool normal turns faster than a bend of this radius (19° within 10 mm of path) is refused
 #: with a FitError naming where — a fold or crease of the skin. The sharpest bend on the

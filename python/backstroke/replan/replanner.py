@@ -193,6 +193,10 @@ class Replanner(_PathMixin):
     ) -> StrokePlan:
         c = self.config
         extra = {"min_points": 5, "max_gap_m": 10.0, "max_extrapolation_m": 10.0} if lenient else {}
+        # One penalty rule for every shape the replanner compares: the global one, which each
+        # single frame gets anyway (the local penalty acts on averaged frames only); a
+        # reference on averaged frames with the local rule differs a little from the frames
+        # it is compared with (breathing demo: gap max 0.54 -> 0.55 mm, θ max 0.74 -> 0.76°).
         return plan_stroke(
             depth,
             self.intrinsics,
@@ -204,6 +208,7 @@ class Replanner(_PathMixin):
             T_robot_camera=self.T_robot_camera,
             press_depth_m=c.press_depth_m,
             self_filter=self_filter,
+            local_penalty=False,
             **extra,  # type: ignore[arg-type]
         )
 

@@ -57,6 +57,11 @@ pub const PENALTY_REF_SCALE_M: f64 = 0.001;
 /// Floor of the residual scale the penalty follows (metres): exact depth still gets a
 /// penalty (a tenth of a millimetre's).
 pub const PENALTY_MIN_SCALE_M: f64 = 0.0001;
+/// The local penalty ([`SurfaceConfig::local_penalty`]) acts only below this residual scale
+/// (metres): where the penalty's bias, not the noise, sets the error — averaged frames (8 D435
+/// frames at 0.45–0.7 m read 0.28–0.59 mm) — and leaves single frames (0.87–1.7 mm at
+/// 0.5–0.7 m, where it measured 0.005–0.010° worse) as the global rule has them.
+pub const LOCAL_PENALTY_MAX_SCALE_M: f64 = 0.00075;
 
 /// The buffers of one thread's fits, kept between fits: the band's ~20,000 samples fill
 /// half-megabyte arrays, which fresh allocations would page-fault in anew on every fit.
@@ -93,7 +98,8 @@ pub struct SurfaceConfig {
     /// [`noise_scaled_penalty`]); false keeps `penalty` for every fit.
     pub adaptive_penalty: bool,
     /// The last robust refit lowers the penalty (to a quarter at most) where the previous
-    /// fit's residuals show local structure beyond the noise ([`penalty`]).
+    /// fit's residuals show local structure beyond the noise ([`penalty`]), when their scale
+    /// lies between [`PENALTY_MIN_SCALE_M`] and [`LOCAL_PENALTY_MAX_SCALE_M`].
     pub local_penalty: bool,
     /// Robust reweighting rounds after the first fit.
     pub robust_iterations: usize,
@@ -128,7 +134,7 @@ impl Default for SurfaceConfig {
             knot_m: 0.01,
             penalty: 0.05,
             adaptive_penalty: true,
-            local_penalty: false,
+            local_penalty: true,
             robust_iterations: 2,
             depth_range: DepthRange::default(),
             min_points: 50,

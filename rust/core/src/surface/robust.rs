@@ -306,8 +306,12 @@ impl Robust<'_> {
             // The last refit's penalty yields where the previous fit left structure.
             // On exact depth (a residual scale at the penalty's floor) the residuals' structure
             // is the rendering's facets, not a noise-limited bias: the penalty stays.
-            let local =
-                self.local_penalty && round + 1 == rounds && mad_m > super::PENALTY_MIN_SCALE_M;
+            // A noisy frame (one D435 frame: σ̂ ≈ 0.9–1.7 mm) keeps the global penalty: its
+            // error is noise, and the rule measured a little worse there.
+            let local = self.local_penalty
+                && round + 1 == rounds
+                && mad_m > super::PENALTY_MIN_SCALE_M
+                && mad_m < super::LOCAL_PENALTY_MAX_SCALE_M;
             if local {
                 let (a, b) = self.axes;
                 self.bins
