@@ -153,8 +153,13 @@ def test_a_stroke_whose_last_step_is_a_sliver_is_still_followed() -> None:
 
     scene, data, cam, rp, plan, depth = _breathing_reference(SceneConfig(camera_side_m=0.15))
     try:
-        raw = plan_stroke(
-            depth, rp.intrinsics, rp.start_px, rp.end_px, T_robot_camera=rp.T_robot_camera
+        raw = plan_stroke(  # the replanner's rule: the global penalty
+            depth,
+            rp.intrinsics,
+            rp.start_px,
+            rp.end_px,
+            T_robot_camera=rp.T_robot_camera,
+            local_penalty=False,
         )
         w = np.asarray(raw.waypoints_camera)
         steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
