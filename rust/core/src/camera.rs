@@ -207,18 +207,22 @@ impl DepthView<'_> {
     /// Depth (metres) at (row, col), or `None` for a hole or a value outside `range`.
     #[inline]
     pub fn depth_m(&self, row: usize, col: usize, range: &DepthRange) -> Option<f64> {
-        let z = match self {
-            DepthView::Raw { data, depth_scale } => {
-                let raw = data[(row, col)];
-                if raw == 0 {
-                    return None;
-                }
-                raw as f64 * depth_scale
-            }
-            DepthView::Metres(d) => d[(row, col)] as f64,
-        };
+        let z = self.reading_m(row, col)?;
         // 0 is "no depth" even when min_m is 0; NaN fails every comparison and so is a hole too.
         (z > 0.0 && range.accepts(z)).then_some(z)
+    }
+
+    /// The frame's reading at (row, col) in metres before any range test (a float frame's
+    /// value as it is, NaN and 0 included), `None` for a raw 0.
+    #[inline]
+    fn reading_m(&self, row: usize, col: usize) -> Option<f64> {
+        match self {
+            DepthView::Raw { data, depth_scale } => match data[(row, col)] {
+                0 => None,
+                raw => Some(raw as f64 * depth_scale),
+            },
+            DepthView::Metres(d) => Some(d[(row, col)] as f64),
+        }
     }
 }
 
@@ -242,13 +246,8 @@ pub fn out_of_range(
             continue;
         }
         sampled += 1;
-        let (r, c) = (r as usize, c as usize);
-        let z = match depth {
-            DepthView::Raw { data, depth_scale } => match data[(r, c)] {
-                0 => continue,
-                raw => raw as f64 * depth_scale,
-            },
-            DepthView::Metres(d) => d[(r, c)] as f64,
+        let Some(z) = depth.reading_m(r as usize, c as usize) else {
+            continue;
         };
         if !(z.is_finite() && z > 0.0) {
             continue;
