@@ -11,7 +11,9 @@ same frame in one process; prints the ratios.
    call and the machine's other load cancels); medians over many calls, for a surface plan and
    for the paper's 300-row cubic plan. Beside it, the older estimate (API call minus a separate
    bare ``_core`` call with the same arguments, medians of batches), which a loaded machine
-   swamps with noise.
+   swamps with noise. And the glue as the issue counts it: the API call's time minus the core
+   planner's own time inside it (``_core.last_core_call_s``, timed in Rust around the pure
+   planner), so the binding's argument parsing and the result's arrays and dict count too.
 
 Run: python benches/bench_surface.py
 """
@@ -119,6 +121,21 @@ def paired_glue_s(call: Callable[[], object], name: str, n: int = 400) -> tuple[
     return float(np.median(glue)), float(np.median(total))
 
 
+def core_glue_s(call: Callable[[], object], n: int = 400) -> tuple[float, float]:
+    """Median (API time − the core planner's own time inside it, ``_core.last_core_call_s``)
+    and median API time: the glue as the issue counts it — the Python wrapper, the binding's
+    argument parsing and checks, the result's arrays and dict."""
+    call()
+    glue, total = [], []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        call()
+        dt = time.perf_counter() - t0
+        glue.append(dt - _core.last_core_call_s())
+        total.append(dt)
+    return float(np.median(glue)), float(np.median(total))
+
+
 def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} (2 cores)")
     plan = backstroke.plan_stroke(DEPTH, K, START, END)
@@ -173,6 +190,11 @@ def main() -> None:
         lambda: backstroke.plan_stroke(DEPTH, K, *CUBIC, method="cubic"), "plan_stroke", n=2000
     )
     print("Python glue per call (API time − its own core call's time; medians):")
+    print(f"  surface  API {fmt_s(t_s)}  glue {fmt_s(g_s)}")
+    print(f"  cubic    API {fmt_s(t_c)}  glue {fmt_s(g_c)}")
+    g_s, t_s = core_glue_s(lambda: backstroke.plan_stroke(DEPTH, K, START, END), n=400)
+    g_c, t_c = core_glue_s(lambda: backstroke.plan_stroke(DEPTH, K, *CUBIC, method="cubic"), n=4000)
+    print("Python and binding glue per call (API time − the core planner's own time; medians):")
     print(f"  surface  API {fmt_s(t_s)}  glue {fmt_s(g_s)}")
     print(f"  cubic    API {fmt_s(t_c)}  glue {fmt_s(g_c)}")
 

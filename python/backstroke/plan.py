@@ -292,6 +292,68 @@ def plan_stroke(
     argument) and :class:`FitError` when the depth data cannot support the fit.
     """
     if method == "surface":
+        # The common case — a native frame of the right shape, pixel tuples of floats, float
+        # settings, no via, transform or filter — by identity and type tests alone, the core
+        # called by position: on a cache the 2 ms core call has just flushed, every Python
+        # line and every keyword matched costs. Anything else takes the checked path below.
+        if (
+            type(start) is tuple
+            and type(end) is tuple
+            and len(start) == 2
+            and len(end) == 2
+            and type(start[0]) is type(start[1]) is type(end[0]) is type(end[1]) is float
+            and type(depth) is np.ndarray
+            and (depth.dtype is _U16 or depth.dtype is _F32)
+            and type(via) is tuple
+            and len(via) == 0
+            and T_robot_camera is None
+            and self_filter is None
+            and min_points is None
+            and type(band_px) is int
+            and band_px == 0
+            and type(lateral) is str
+            and (lateral == "constant" or lateral == "in_plane")
+            and type(adaptive_penalty) is type(local_penalty) is bool
+            and type(step_m) is type(press_depth_m) is type(min_depth_m) is float
+            and type(max_depth_m) is type(max_gap_m) is type(max_extrapolation_m) is float
+            and type(pad_radius_m) is type(band_m) is type(margin_m) is type(knot_m) is float
+            and type(penalty) is type(min_bend_radius_m) is type(edge_margin_m) is float
+            and depth.shape == (intrinsics.height, intrinsics.width)
+        ):
+            raw = _core.plan_surface_stroke(
+                depth,
+                intrinsics.as_core(),
+                intrinsics.depth_scale,
+                [start, end],
+                step_m,
+                band_m,
+                margin_m,
+                knot_m,
+                pad_radius_m,
+                min_depth_m,
+                max_depth_m,
+                press_depth_m,
+                50,
+                max_gap_m,
+                max_extrapolation_m,
+                1.0,
+                penalty,
+                adaptive_penalty,
+                local_penalty,
+                min_bend_radius_m,
+                edge_margin_m,
+            )
+            raw["frame"] = "camera"
+            raw["start_px"] = start
+            raw["end_px"] = end
+            raw["press_depth_m"] = press_depth_m
+            raw["step_m"] = step_m
+            raw["T_frame_camera"] = _IDENTITY
+            raw["via_px"] = ()
+            raw["pad_radius_m"] = pad_radius_m
+            plan = object.__new__(StrokePlan)
+            object.__setattr__(plan, "__dict__", raw)
+            return plan
         return _plan_surface(
             depth,
             intrinsics,
@@ -440,10 +502,8 @@ def _plan_surface(
     adaptive_penalty: object,
     local_penalty: object = DEFAULT_LOCAL_PENALTY,
 ) -> StrokePlan:
-    """``plan_stroke(method="surface")``: the arguments checked as there (the common case —
-    a native uint16/float32 frame of the right shape, float settings, pixel tuples of floats
-    — by identity and type tests alone: on a cache the 2 ms core call has just flushed, every
-    Python line here costs), the core's dict made the plan's."""
+    """``plan_stroke(method="surface")`` off its common case: every argument checked (named
+    in an InputError when malformed), the core's dict made the plan's."""
     if type(start) is tuple and len(start) == 2 and type(start[0]) is type(start[1]) is float:
         start_px = cast("tuple[float, float]", start)
     else:

@@ -17,6 +17,7 @@ mod scene;
 mod splice;
 mod stroke;
 mod surface;
+mod timing;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -30,5 +31,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     replan_path::register(m)?;
     resample::register(m)?;
     splice::register(m)?;
+    timing::register(m)?;
     Ok(())
 }

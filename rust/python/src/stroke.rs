@@ -208,12 +208,14 @@ fn py_plan_stroke<'py>(
     };
     let depth = DepthArray::extract(depth)?;
     let view = depth.view(depth_scale);
-    let plan = py.detach(|| match &filter {
-        Some(f) => {
-            let keep = |p: &[f64; 3]| f.keep(p);
-            plan_stroke(&view, &k, segment, &config, Some(&keep))
-        }
-        None => plan_stroke(&view, &k, segment, &config, None),
+    let plan = py.detach(|| {
+        crate::timing::timed(|| match &filter {
+            Some(f) => {
+                let keep = |p: &[f64; 3]| f.keep(p);
+                plan_stroke(&view, &k, segment, &config, Some(&keep))
+            }
+            None => plan_stroke(&view, &k, segment, &config, None),
+        })
     })?;
     Ok(plan_dict(py, plan)?)
 }

@@ -123,7 +123,9 @@ fn plan_dict<'py>(
 /// Plans a stroke on the back's surface through `pixels` (start, vias…, end); poses,
 /// positions and normals in the frame of `T_frame_camera` (camera when None).
 #[pyfunction(name = "plan_surface_stroke")]
-#[pyo3(signature = (depth, intrinsics, depth_scale, pixels, *, step_m, band_m, margin_m,
+// Every parameter may be given by position: `plan_stroke`'s common case passes them so, which
+// spares the keyword matching of some twenty names on every call.
+#[pyo3(signature = (depth, intrinsics, depth_scale, pixels, step_m, band_m, margin_m,
     knot_m, pad_radius_m, min_depth_m, max_depth_m, press_depth_m, min_points, max_gap_m,
     max_extrapolation_m, stride_px = 1.0, penalty = None, adaptive_penalty = true,
     local_penalty = None, min_bend_radius_m = None, edge_margin_m = None, robot_capsules = None,
@@ -196,12 +198,14 @@ fn py_plan_surface_stroke<'py>(
     let px: Vec<[f64; 2]> = pixels.iter().map(|&(u, v)| [u, v]).collect();
     let depth = DepthArray::extract(depth)?;
     let view = depth.view(depth_scale);
-    let plan = py.detach(|| match &filter {
-        Some(f) => {
-            let keep = |p: &[f64; 3]| f.keep(p);
-            plan_surface_stroke(&view, &k, &px, &config, Some(&keep))
-        }
-        None => plan_surface_stroke(&view, &k, &px, &config, None),
+    let plan = py.detach(|| {
+        crate::timing::timed(|| match &filter {
+            Some(f) => {
+                let keep = |p: &[f64; 3]| f.keep(p);
+                plan_surface_stroke(&view, &k, &px, &config, Some(&keep))
+            }
+            None => plan_surface_stroke(&view, &k, &px, &config, None),
+        })
     })?;
     Ok(plan_dict(py, plan, t)?)
 }
