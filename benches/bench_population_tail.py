@@ -21,6 +21,10 @@ decomposes it on the same frames:
   normal (how far the rendered geometry itself departs from the truth there);
 - ``loop3``: with ``--loop3``, the default plan's normals against the body refined once more
   (a third Loop subdivision) — is the smooth normal the truth?
+- ``padR``: with ``--pad-truth R`` (mm, repeatable), the default plan's normals against the
+  mesh's normal averaged over a disc of radius R around each waypoint (centre and three rings
+  of 12 points, area-weighted, in the tangent plane, each projected to the closest mesh point)
+  — what a pad of that size meets rather than the normal at its centre.
 
 Per method: θ mean / max (degrees) and where along the stroke (cm from its start) the max
 lies; with ``--profile`` the per-centimetre maxima of every method along the stroke, and the
@@ -105,7 +109,36 @@ def _band_mad_m(avg: NDArray[Any], exact: NDArray[Any], k: Any, plan: Any) -> fl
     return float(1.4826 * np.median(np.abs(d - np.median(d))))
 
 
-def measure(body: BodyMesh, name: str, seed: int, frames: int, loop3: bool) -> dict[str, Any]:
+def disc_normals(world: BodyMesh, points_w: F64, normals_w: F64, radius_m: float) -> F64:
+    """The mesh's smooth normal averaged over a disc of ``radius_m`` (tangent plane of
+    ``normals_w``) around each world point: the centre and rings at R/3, 2R/3 and R of 12
+    points each, weighted by the area each stands for."""
+    n = normals_w / np.linalg.norm(normals_w, axis=1, keepdims=True)
+    helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(n, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(n, e1)
+    offsets, weights = [(0.0, 0.0)], [1.0]
+    for ring in (1, 2, 3):
+        r = radius_m * ring / 3.0
+        for a in np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False):
+            offsets.append((r * np.cos(a), r * np.sin(a)))
+            weights.append(float(ring))  # area of the annulus a ring point stands for ∝ r
+    total = np.zeros_like(points_w)
+    for (x, y), wt in zip(offsets, weights, strict=True):
+        q = points_w + x * e1 + y * e2
+        total += wt * world.closest(q).normal
+    return np.asarray(total / np.linalg.norm(total, axis=1, keepdims=True), dtype=np.float64)
+
+
+def measure(
+    body: BodyMesh,
+    name: str,
+    seed: int,
+    frames: int,
+    loop3: bool,
+    pad_truth_mm: tuple[float, ...] = (),
+) -> dict[str, Any]:
     pl = backstroke.bodies.place_body(body)
     world = pl.body_world()
     T = pl.T_world_camera
@@ -146,6 +179,11 @@ def measure(body: BodyMesh, name: str, seed: int, frames: int, loop3: bool) -> d
         cp = finer.closest(pw @ T_bw[:3, :3].T + T_bw[:3, 3])
         nw = _to_world(T, surf.normals_camera, False)
         out["loop3"] = _angle_deg(nw, cp.normal @ T_wb[:3, :3].T)
+    for r_mm in pad_truth_mm:
+        pw = _to_world(T, w, True)
+        nw = _to_world(T, surf.normals_camera, False)
+        truth_disc = disc_normals(world, pw, world.closest(pw).normal, 1e-3 * r_mm)
+        out[f"pad{r_mm:g}"] = _angle_deg(nw, truth_disc)
     # the truth's own turn per cm along the stroke
     truth_n = world.closest(_to_world(T, w, True)).normal
     per_cm = int(round(0.01 / STEP_M))
@@ -198,6 +236,9 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=DEFAULT_PLAN_FRAMES)
     ap.add_argument("--loop3", action="store_true", help="also against a third subdivision")
     ap.add_argument("--profile", action="store_true", help="per-cm maxima along the stroke")
+    ap.add_argument(
+        "--pad-truth", type=float, action="append", default=[], help="disc truth radius (mm)"
+    )
     ap.add_argument("--json", help="write the summaries here")
     args = ap.parse_args()
     jobs: list[tuple[BodyMesh, str, int]] = []
@@ -208,7 +249,10 @@ def main() -> int:
         jobs.append((load_body(spec), spec, args.noise_seed))
     if not jobs:
         ap.error("give --index or --body")
-    out = [report(measure(b, n, s, args.frames, args.loop3), args.profile) for b, n, s in jobs]
+    out = [
+        report(measure(b, n, s, args.frames, args.loop3, tuple(args.pad_truth)), args.profile)
+        for b, n, s in jobs
+    ]
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)
