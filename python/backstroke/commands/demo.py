@@ -25,9 +25,9 @@ def add_parser(sub: Any) -> None:
         "demo",
         help="simulate the stroke on a mannequin in MuJoCo and measure it",
         description=(
-            "Build the simulated setup (UR3e, soft pad, seated mannequin, D435), capture a depth "
-            "frame, plan the stroke, execute a session of strokes at 500 Hz and measure "
-            "θ_error as in the paper. Writes report.json and plots to --out."
+            "Build the simulated setup (UR3e, soft pad, seated mannequin, D435), capture depth "
+            "frames (--plan-frames), plan the stroke, execute a session of strokes at 500 Hz and "
+            "measure θ_error as in the paper. Writes report.json and plots to --out."
         ),
     )
     p.add_argument(
