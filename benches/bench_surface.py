@@ -11,9 +11,10 @@ same frame in one process; prints the ratios.
    call and the machine's other load cancels); medians over many calls, for a surface plan and
    for the paper's 300-row cubic plan. Beside it, the older estimate (API call minus a separate
    bare ``_core`` call with the same arguments, medians of batches), which a loaded machine
-   swamps with noise. And the glue as the issue counts it: the API call's time minus the core
-   planner's own time inside it (``_core.last_core_call_s``, timed in Rust around the pure
-   planner), so the binding's argument parsing and the result's arrays and dict count too.
+   swamps with noise. And the glue over the core planner itself: the API call's time minus
+   the pure Rust planner's time inside it (``_core.last_call_s``: the binding times its body
+   and the planner), split into the Python wrapper's share and the binding's (its checks, the
+   result's arrays and dict).
 
 Run: python benches/bench_surface.py
 """
@@ -121,19 +122,23 @@ def paired_glue_s(call: Callable[[], object], name: str, n: int = 400) -> tuple[
     return float(np.median(glue)), float(np.median(total))
 
 
-def core_glue_s(call: Callable[[], object], n: int = 400) -> tuple[float, float]:
-    """Median (API time − the core planner's own time inside it, ``_core.last_core_call_s``)
-    and median API time: the glue as the issue counts it — the Python wrapper, the binding's
-    argument parsing and checks, the result's arrays and dict."""
+def core_glue_s(call: Callable[[], object], n: int = 400) -> dict[str, float]:
+    """Medians per call, from the binding's own timers (``_core.last_call_s``): ``api`` the
+    API call; ``glue`` API − the core planner (the glue as the issue counts it: Python,
+    argument parsing, the binding's checks and the result's arrays and dict), split into
+    ``python`` (API − the binding's body; PyO3's argument parsing counted here) and
+    ``binding`` (the body − the planner). The result is freed outside the timed span."""
     call()
-    glue, total = [], []
+    rows = []
     for _ in range(n):
         t0 = time.perf_counter()
-        call()
+        out = call()
         dt = time.perf_counter() - t0
-        glue.append(dt - _core.last_core_call_s())
-        total.append(dt)
-    return float(np.median(glue)), float(np.median(total))
+        call_s, core_s = _core.last_call_s()
+        rows.append((dt, dt - core_s, dt - call_s, call_s - core_s))
+        del out
+    med = np.median(np.asarray(rows), axis=0)
+    return dict(zip(("api", "glue", "python", "binding"), (float(v) for v in med), strict=True))
 
 
 def main() -> None:
@@ -192,11 +197,16 @@ def main() -> None:
     print("Python glue per call (API time − its own core call's time; medians):")
     print(f"  surface  API {fmt_s(t_s)}  glue {fmt_s(g_s)}")
     print(f"  cubic    API {fmt_s(t_c)}  glue {fmt_s(g_c)}")
-    g_s, t_s = core_glue_s(lambda: backstroke.plan_stroke(DEPTH, K, START, END), n=400)
-    g_c, t_c = core_glue_s(lambda: backstroke.plan_stroke(DEPTH, K, *CUBIC, method="cubic"), n=4000)
-    print("Python and binding glue per call (API time − the core planner's own time; medians):")
-    print(f"  surface  API {fmt_s(t_s)}  glue {fmt_s(g_s)}")
-    print(f"  cubic    API {fmt_s(t_c)}  glue {fmt_s(g_c)}")
+    print("Glue per call over the core planner (from the binding's own timers; medians):")
+    for name, call, n in (
+        ("surface", lambda: backstroke.plan_stroke(DEPTH, K, START, END), 400),
+        ("cubic", lambda: backstroke.plan_stroke(DEPTH, K, *CUBIC, method="cubic"), 4000),
+    ):
+        g = core_glue_s(call, n)
+        print(
+            f"  {name:8s} API {fmt_s(g['api'])}  glue {fmt_s(g['glue'])} = Python"
+            f" {fmt_s(g['python'])} + binding {fmt_s(g['binding'])}"
+        )
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ __all__ = [
     "deproject",
     "fit_cubic",
     "fit_robust_line",
-    "last_core_call_s",
+    "last_call_s",
     "plan_stroke",
     "plan_surface_stroke",
     "profile_lines",
@@ -88,7 +88,7 @@ def plan_surface_stroke(
     | None = None,
     transform: NDArray[np.float64] | None = None,
 ) -> dict[str, Any]: ...
-def last_core_call_s() -> float: ...
+def last_call_s() -> tuple[float, float]: ...
 def surface_path_poses(
     points_camera: NDArray[np.float64],
     normals_camera: NDArray[np.float64],

@@ -7,19 +7,20 @@ paper's section II (one cubic of one image line), ``"linear"`` the straight base
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence, Set
-from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._arrays import _is_real, float64_array, real_number, short
+from ._arrays import float64_array
+from ._plan_args import count, filter_args, flag, number, pixel, via_pixels
 from .camera import DEFAULT_MAX_DEPTH_M, DEFAULT_MIN_DEPTH_M, Intrinsics, as_depth_array
 from .errors import InputError
 from .frames import check_rigid
 from .scene import SelfFilter
+from .stroke_plan import StrokePlan
 
 __all__ = ["LATERAL", "METHODS", "StrokePlan", "plan_stroke"]
 
@@ -63,156 +64,6 @@ DEFAULT_EDGE_MARGIN_M = 0.015
 LATERAL: tuple[str, ...] = ("constant", "in_plane")
 
 
-@dataclass(frozen=True)
-class StrokePlan:
-    """A planned stroke. Attribute names match the keys of ``backstroke plan``'s JSON.
-
-    The stroke axis ``s`` is the image direction start → end in the camera's x–y plane
-    (``s = y`` for the paper's image-vertical strokes); the fit is ``z(s)`` in the camera frame.
-    Arrays are read-only.
-    """
-
-    method: str
-    """``"surface"`` (the default), ``"cubic"`` (the paper's) or ``"linear"`` (baseline)."""
-    frame: str
-    """Frame of ``positions``/``poses``/``normals``: ``"camera"`` or ``"robot"``."""
-    coefficients: tuple[float, float, float, float]
-    """[a, b, c, d] of the camera-frame fit z = a·s³ + b·s² + c·s + d (metres); for
-    ``surface``, the least-squares cubic through its waypoints (a summary for plots)."""
-    fit_rms_m: float
-    """RMS residual of the fit's inliers (m)."""
-    n_points: int
-    """Valid depth samples on the segment (holes dropped)."""
-    n_inliers: int
-    """Samples the robust fit kept."""
-    max_gap_m: float
-    """Longest stretch along the stroke without an inlier (m)."""
-    start_px: tuple[float, float]
-    """Start pixel (u, v)."""
-    end_px: tuple[float, float]
-    """End pixel (u, v)."""
-    s_m: NDArray[np.float64]
-    """(N,) stroke coordinate of each waypoint (m)."""
-    waypoints_camera: NDArray[np.float64]
-    """(N, 3) surface waypoints, camera frame (m)."""
-    tilt_rad: NDArray[np.float64]
-    """(N,) tilt per waypoint, paper eq. 1: atan(Δz/Δs) (rad); the first from the fit's slope."""
-    roll_rad: NDArray[np.float64]
-    """(N,) lateral tilt (rad): the outward normal's rotation about the path tangent,
-    atan2(n·b, −n·z) with b = unit(t × z), camera frame (0 for cubic/linear with
-    ``lateral="constant"``: their normals never leave the stroke plane)."""
-    normals_camera: NDArray[np.float64]
-    """(N, 3) outward unit surface normals, camera frame."""
-    positions: NDArray[np.float64]
-    """(N, 3) tool positions in ``frame`` (m): waypoints pressed ``press_depth_m`` inwards."""
-    poses: NDArray[np.float64]
-    """(N, 4, 4) tool poses in ``frame``: z inwards along the normal, y along the stroke."""
-    normals: NDArray[np.float64]
-    """(N, 3) outward unit normals in ``frame``."""
-    press_depth_m: float
-    """Press depth along the inward normal (m)."""
-    step_m: float
-    """Waypoint spacing along ``s`` (m)."""
-    profile_sz_m: NDArray[np.float64]
-    """(M, 2) the profile samples (s, z) the fit saw (m)."""
-    inlier_mask: NDArray[np.bool_]
-    """(M,) which profile samples the robust fit kept."""
-    T_frame_camera: NDArray[np.float64]
-    """(4, 4) transform from the camera frame into ``frame`` (identity for ``"camera"``)."""
-    via_px: tuple[tuple[float, float], ...] = ()
-    """Pixels (u, v) the path passes between start and end (``surface`` only)."""
-    arc_m: NDArray[np.float64] | None = None
-    """(N,) arc length along the path on the back at each waypoint (m; ``surface`` only)."""
-    pad_radius_m: float = 0.0
-    """Radius over which the tool's normal was averaged (m; ``surface`` only)."""
-
-    def __len__(self) -> int:
-        return int(self.s_m.shape[0])
-
-    def fitted_z(self, s_m: NDArray[np.float64] | float) -> NDArray[np.float64]:
-        """The fitted depth z(s) (m), camera frame."""
-        return np.asarray(np.polyval(self.coefficients, s_m), dtype=np.float64)
-
-    def to_json(self) -> dict[str, Any]:
-        """The stable JSON of ``backstroke plan`` (``coefficients`` only for ``cubic``)."""
-        out: dict[str, Any] = {"method": self.method, "frame": self.frame}
-        if self.method == "cubic":
-            out["coefficients"] = list(self.coefficients)
-        out.update(
-            fit_rms_m=self.fit_rms_m,
-            n_points=self.n_points,
-            n_inliers=self.n_inliers,
-            step_m=self.step_m,
-            press_depth_m=self.press_depth_m,
-            start_px=list(self.start_px),
-            end_px=list(self.end_px),
-            waypoints_camera=self.waypoints_camera.tolist(),
-            tilt_rad=self.tilt_rad.tolist(),
-            roll_rad=self.roll_rad.tolist(),
-            positions=self.positions.tolist(),
-            normals=self.normals.tolist(),
-            poses=self.poses.tolist(),
-        )
-        if self.method == "surface":
-            out["via_px"] = [list(p) for p in self.via_px]
-            out["pad_radius_m"] = self.pad_radius_m
-        return out
-
-
-def _pixel(name: str, value: object) -> tuple[float, float]:
-    """A pixel (u, v): an ordered pair of real numbers (a tuple, list or array of 2) — not a
-    set or a dict, whose order is not (u, v), nor booleans or text; out-of-range values pass
-    as ±inf for the core to refuse as outside the image."""
-    bad = InputError(f"{name} must be a pixel (u, v) of two numbers, got {short(value)}")
-    if isinstance(value, str | bytes | Mapping | Set) or not isinstance(
-        value, Sequence | np.ndarray
-    ):
-        raise bad
-    try:
-        a, b = value
-    except (TypeError, ValueError):
-        raise bad from None
-    if not (_is_real(a) and _is_real(b)):
-        raise bad
-    return (real_number(name, a), real_number(name, b))
-
-
-def _via(via: object) -> tuple[tuple[float, float], ...]:
-    """The via pixels: an ordered sequence (list, tuple, (N, 2) array, or an iterator) of
-    pixels; a set, a dict or text is refused (no order, or not pixels)."""
-    if isinstance(via, str | bytes | Mapping | Set) or not isinstance(via, Iterable):
-        raise InputError(f"via must be a sequence of pixels (u, v), got {short(via)}")
-    return tuple(_pixel(f"via[{i}]", p) for i, p in enumerate(via))
-
-
-def _number(name: str, value: object) -> float:
-    """A float argument, or an InputError naming it (the core checks the range)."""
-    if isinstance(value, float):
-        return value
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise InputError(f"{name} must be a number, got {value!r}")
-    try:
-        return float(value)
-    except OverflowError:
-        raise InputError(f"{name} = {value!r} is out of range") from None
-
-
-def _count(name: str, value: object, low: int, high: int) -> int:
-    """An integer argument in [low, high], or an InputError naming it."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise InputError(f"{name} must be an integer, got {value!r}")
-    if not low <= value <= high:
-        raise InputError(f"{name} = {value!r} is out of range [{low}, {high}]")
-    return int(value)
-
-
-def _flag(name: str, value: object) -> bool:
-    """A bool argument, or an InputError naming it."""
-    if not isinstance(value, bool | np.bool_):
-        raise InputError(f"{name} must be True or False, got {value!r}")
-    return bool(value)
-
-
 def _readonly(a: NDArray[Any]) -> NDArray[Any]:
     a.setflags(write=False)  # a third of `a.flags.writeable = False`'s cost
     return a
@@ -228,12 +79,6 @@ def _new_plan(**values: Any) -> StrokePlan:
 
 _IDENTITY = _readonly(np.eye(4))
 _CONSTANT_ROLL: dict[int, NDArray[np.float64]] = {}
-
-
-def _filter_args(f: object) -> Any:
-    if not isinstance(f, SelfFilter):
-        raise InputError(f"self_filter must be a backstroke.SelfFilter, got {type(f).__name__}")
-    return f.as_core()
 
 
 def plan_stroke(
@@ -385,14 +230,14 @@ def plan_stroke(
         )
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    start_px, end_px = _pixel("start", start), _pixel("end", end)
+    start_px, end_px = pixel("start", start), pixel("end", end)
     arr = as_depth_array(depth, intrinsics)
-    capsules = None if self_filter is None else _filter_args(self_filter)
-    step = _number("step_m", step_m)
-    press = _number("press_depth_m", press_depth_m)
+    capsules = None if self_filter is None else filter_args(self_filter)
+    step = number("step_m", step_m)
+    press = number("press_depth_m", press_depth_m)
     if lateral not in LATERAL:
         raise InputError(f"lateral must be one of {', '.join(LATERAL)}, got {lateral!r}")
-    if _via(via):
+    if via_pixels(via):
         raise InputError(f"via pixels need method='surface'; {method!r} follows one image line")
     raw = _core.plan_stroke(
         arr,
@@ -403,13 +248,13 @@ def plan_stroke(
         method=method,
         lateral=lateral,
         step_m=step,
-        band_px=_count("band_px", band_px, 0, 50),
-        min_depth_m=_number("min_depth_m", min_depth_m),
-        max_depth_m=_number("max_depth_m", max_depth_m),
+        band_px=count("band_px", band_px, 0, 50),
+        min_depth_m=number("min_depth_m", min_depth_m),
+        max_depth_m=number("max_depth_m", max_depth_m),
         press_depth_m=press,
-        min_points=20 if min_points is None else _count("min_points", min_points, 0, 1_000_000),
-        max_gap_m=_number("max_gap_m", max_gap_m),
-        max_extrapolation_m=_number("max_extrapolation_m", max_extrapolation_m),
+        min_points=20 if min_points is None else count("min_points", min_points, 0, 1_000_000),
+        max_gap_m=number("max_gap_m", max_gap_m),
+        max_extrapolation_m=number("max_extrapolation_m", max_extrapolation_m),
         robot_capsules=capsules,
     )
     poses_camera: NDArray[np.float64] = raw["poses_camera"]
@@ -507,11 +352,11 @@ def _plan_surface(
     if type(start) is tuple and len(start) == 2 and type(start[0]) is type(start[1]) is float:
         start_px = cast("tuple[float, float]", start)
     else:
-        start_px = _pixel("start", start)
+        start_px = pixel("start", start)
     if type(end) is tuple and len(end) == 2 and type(end[0]) is type(end[1]) is float:
         end_px = cast("tuple[float, float]", end)
     else:
-        end_px = _pixel("end", end)
+        end_px = pixel("end", end)
     if (
         type(depth) is np.ndarray
         and (depth.dtype is _U16 or depth.dtype is _F32)
@@ -520,35 +365,35 @@ def _plan_surface(
         arr: NDArray[Any] = depth
     else:
         arr = as_depth_array(depth, intrinsics)
-    capsules = None if self_filter is None else _filter_args(self_filter)
-    step = step_m if type(step_m) is float else _number("step_m", step_m)
+    capsules = None if self_filter is None else filter_args(self_filter)
+    step = step_m if type(step_m) is float else number("step_m", step_m)
     press = (
-        press_depth_m if type(press_depth_m) is float else _number("press_depth_m", press_depth_m)
+        press_depth_m if type(press_depth_m) is float else number("press_depth_m", press_depth_m)
     )
     checked = [
-        v if type(v) is float else _number(name, v)
+        v if type(v) is float else number(name, v)
         for name, v in zip(_SURFACE_NUMBERS, numbers, strict=True)
         if name != "min_points"
     ]
     min_d, max_d, max_gap, max_extra, pad, band, margin, knot, penalty, min_bend, edge = checked
     min_points = numbers[2]
-    points = 50 if min_points is None else _count("min_points", min_points, 0, 1_000_000)
+    points = 50 if min_points is None else count("min_points", min_points, 0, 1_000_000)
     adaptive = (
         adaptive_penalty
         if type(adaptive_penalty) is bool
-        else _flag("adaptive_penalty", adaptive_penalty)
+        else flag("adaptive_penalty", adaptive_penalty)
     )
-    local = local_penalty if type(local_penalty) is bool else _flag("local_penalty", local_penalty)
+    local = local_penalty if type(local_penalty) is bool else flag("local_penalty", local_penalty)
     # lateral and band_px shape the cubic/linear profile only (the surface's band is band_m),
     # but they are still checked, so a typo is refused whatever the method.
     if lateral not in LATERAL:
         raise InputError(f"lateral must be one of {', '.join(LATERAL)}, got {lateral!r}")
     if not (type(band_px) is int and 0 <= band_px <= 50):
-        _count("band_px", band_px, 0, 50)
+        count("band_px", band_px, 0, 50)
     if type(via) is tuple and len(via) == 0:
         via_px: tuple[tuple[float, float], ...] = ()
     else:
-        via_px = _via(via)
+        via_px = via_pixels(via)
     if T_robot_camera is None:
         frame, T = "camera", _IDENTITY
         transform = None

@@ -182,6 +182,7 @@ fn py_plan_stroke<'py>(
     max_extrapolation_m: f64,
     robot_capsules: Option<FilterArgs<'py>>,
 ) -> BindResult<Bound<'py, PyDict>> {
+    let _timer = crate::timing::CallTimer::start();
     let k = self::intrinsics(intrinsics)?;
     // The self-filter, when given, vetoes depth pixels on the arm inside the same call.
     let filter = robot_capsules.as_ref().map(self_filter).transpose()?;
@@ -209,7 +210,7 @@ fn py_plan_stroke<'py>(
     let depth = DepthArray::extract(depth)?;
     let view = depth.view(depth_scale);
     let plan = py.detach(|| {
-        crate::timing::timed(|| match &filter {
+        crate::timing::core(|| match &filter {
             Some(f) => {
                 let keep = |p: &[f64; 3]| f.keep(p);
                 plan_stroke(&view, &k, segment, &config, Some(&keep))

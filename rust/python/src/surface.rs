@@ -157,6 +157,7 @@ fn py_plan_surface_stroke<'py>(
     robot_capsules: Option<FilterArgs<'py>>,
     transform: Option<PyReadonlyArray2<'py, f64>>,
 ) -> BindResult<Bound<'py, PyDict>> {
+    let _timer = crate::timing::CallTimer::start();
     let k = self::intrinsics(intrinsics)?;
     let filter = robot_capsules.as_ref().map(self_filter).transpose()?;
     let t = match &transform {
@@ -199,7 +200,7 @@ fn py_plan_surface_stroke<'py>(
     let depth = DepthArray::extract(depth)?;
     let view = depth.view(depth_scale);
     let plan = py.detach(|| {
-        crate::timing::timed(|| match &filter {
+        crate::timing::core(|| match &filter {
             Some(f) => {
                 let keep = |p: &[f64; 3]| f.keep(p);
                 plan_surface_stroke(&view, &k, &px, &config, Some(&keep))
