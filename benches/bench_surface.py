@@ -14,7 +14,8 @@ same frame in one process; prints the ratios.
    swamps with noise. And the glue over the core planner itself: the API call's time minus
    the pure Rust planner's time inside it (``_core.last_call_s``: the binding times its body
    and the planner), split into the Python wrapper's share and the binding's (its checks, the
-   result's arrays and dict).
+   result's arrays and dict); for the surface plan's common case and for the same call through
+   every argument check (``via=[]``: the path any call off the common case takes).
 
 Run: python benches/bench_surface.py
 """
@@ -122,23 +123,31 @@ def paired_glue_s(call: Callable[[], object], name: str, n: int = 400) -> tuple[
     return float(np.median(glue)), float(np.median(total))
 
 
-def core_glue_s(call: Callable[[], object], n: int = 400) -> dict[str, float]:
-    """Medians per call, from the binding's own timers (``_core.last_call_s``): ``api`` the
-    API call; ``glue`` API − the core planner (the glue as the issue counts it: Python,
-    argument parsing, the binding's checks and the result's arrays and dict), split into
-    ``python`` (API − the binding's body; PyO3's argument parsing counted here) and
-    ``binding`` (the body − the planner). The result is freed outside the timed span."""
-    call()
-    rows = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        out = call()
-        dt = time.perf_counter() - t0
-        call_s, core_s = _core.last_call_s()
-        rows.append((dt, dt - core_s, dt - call_s, call_s - core_s))
-        del out
-    med = np.median(np.asarray(rows), axis=0)
-    return dict(zip(("api", "glue", "python", "binding"), (float(v) for v in med), strict=True))
+def core_glue_s(
+    calls: dict[str, Callable[[], object]], rounds: int = 40, block: int = 20
+) -> dict[str, dict[str, float]]:
+    """Per call, medians from the binding's own timers (``_core.last_call_s``): ``api`` the
+    API call; ``glue`` API − the core planner (Python, argument parsing, the binding's checks,
+    the result's arrays and dict), split into ``python`` (API − the binding's body; PyO3's
+    argument parsing counted here) and ``binding`` (the body − the planner). The calls take
+    turns in blocks of ``block`` so the machine's drift reaches each alike; each result is
+    freed outside the timed span."""
+    rows: dict[str, list[tuple[float, float, float, float]]] = {k: [] for k in calls}
+    for _ in range(rounds):
+        for name, call in calls.items():
+            call()
+            for _ in range(block):
+                t0 = time.perf_counter()
+                out = call()
+                dt = time.perf_counter() - t0
+                call_s, core_s = _core.last_call_s()
+                rows[name].append((dt, dt - core_s, dt - call_s, call_s - core_s))
+                del out
+    keys = ("api", "glue", "python", "binding")
+    return {
+        name: dict(zip(keys, (float(v) for v in np.median(np.asarray(r), axis=0)), strict=True))
+        for name, r in rows.items()
+    }
 
 
 def main() -> None:
@@ -198,11 +207,15 @@ def main() -> None:
     print(f"  surface  API {fmt_s(t_s)}  glue {fmt_s(g_s)}")
     print(f"  cubic    API {fmt_s(t_c)}  glue {fmt_s(g_c)}")
     print("Glue per call over the core planner (from the binding's own timers; medians):")
-    for name, call, n in (
-        ("surface", lambda: backstroke.plan_stroke(DEPTH, K, START, END), 400),
-        ("cubic", lambda: backstroke.plan_stroke(DEPTH, K, *CUBIC, method="cubic"), 4000),
-    ):
-        g = core_glue_s(call, n)
+    glue = core_glue_s(
+        {
+            "surface": lambda: backstroke.plan_stroke(DEPTH, K, START, END),
+            # the same plan through every argument check (a list for via leaves the common case)
+            "checked": lambda: backstroke.plan_stroke(DEPTH, K, START, END, via=[]),
+            "cubic": lambda: backstroke.plan_stroke(DEPTH, K, *CUBIC, method="cubic"),
+        }
+    )
+    for name, g in glue.items():
         print(
             f"  {name:8s} API {fmt_s(g['api'])}  glue {fmt_s(g['glue'])} = Python"
             f" {fmt_s(g['python'])} + binding {fmt_s(g['binding'])}"
