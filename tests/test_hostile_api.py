@@ -114,6 +114,26 @@ def test_intrinsics_and_deproject_arguments_are_typed() -> None:
         deproject(depth, k, max_depth_m=None)  # type: ignore[arg-type]
 
 
+@pytest.mark.parametrize("method", ["surface", "cubic"])
+@pytest.mark.parametrize("bad", [None, "D435", {"width": 64}, (64, 48, 60.0, 60.0, 32.0, 24.0)])
+def test_intrinsics_that_are_not_intrinsics_are_named(method: str, bad: object) -> None:
+    """A dict, a tuple, text or None for the intrinsics: one InputError naming them (they
+    raised a raw AttributeError)."""
+    from backstroke import plan_stroke
+    from backstroke.still import plan_depth
+    from backstroke.temporal import temporal_filter
+
+    depth = np.full((48, 64), 500, np.uint16)
+    for call in (
+        lambda: plan_stroke(depth, bad, (10.0, 5.0), (10.0, 40.0), method=method),  # type: ignore[arg-type]
+        lambda: temporal_filter([depth, depth], bad),  # type: ignore[arg-type]
+        lambda: plan_depth([depth, depth], bad),  # type: ignore[arg-type]
+        lambda: deproject(depth, bad),  # type: ignore[arg-type]
+    ):
+        with pytest.raises(InputError, match="intrinsics must be a backstroke.Intrinsics"):
+            call()
+
+
 def test_frames_beyond_float32_and_huge_sizes_are_named_truthfully() -> None:
     k = Intrinsics(64, 48, 60.0, 60.0, 32.0, 24.0)
     depth = np.full(k.shape, 0.5)

@@ -191,10 +191,25 @@ def load_intrinsics(path: str | Path) -> Intrinsics:
     return Intrinsics.from_dict(data, source=f"intrinsics file {str(p)!r}")
 
 
+def check_intrinsics(intrinsics: object) -> None:
+    """An InputError unless ``intrinsics`` is an :class:`Intrinsics` (a dict of
+    pyrealsense2's fields goes through ``Intrinsics.from_dict`` first)."""
+    if not isinstance(intrinsics, Intrinsics):
+        raise InputError(
+            f"intrinsics must be a backstroke.Intrinsics, got {type(intrinsics).__name__}"
+            + (
+                " (Intrinsics.from_dict reads a dict of its fields)"
+                if isinstance(intrinsics, dict)
+                else ""
+            )
+        )
+
+
 def as_depth_array(
     depth: object, intrinsics: Intrinsics
 ) -> NDArray[np.uint16] | NDArray[np.float32]:
     """A depth frame as the core reads it: uint16 raw units, or float32 metres."""
+    check_intrinsics(intrinsics)
     if not isinstance(depth, np.ndarray):
         raise InputError(f"depth must be a numpy array, got {type(depth).__name__}")
     if isinstance(depth, np.ma.MaskedArray):

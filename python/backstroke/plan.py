@@ -16,7 +16,13 @@ from numpy.typing import NDArray
 from . import _core
 from ._arrays import float64_array
 from ._plan_args import count, filter_args, flag, number, pixel, via_pixels
-from .camera import DEFAULT_MAX_DEPTH_M, DEFAULT_MIN_DEPTH_M, Intrinsics, as_depth_array
+from .camera import (
+    DEFAULT_MAX_DEPTH_M,
+    DEFAULT_MIN_DEPTH_M,
+    Intrinsics,
+    as_depth_array,
+    check_intrinsics,
+)
 from .errors import InputError
 from .frames import check_rigid
 from .scene import SelfFilter
@@ -163,6 +169,7 @@ def plan_stroke(
             and type(max_depth_m) is type(max_gap_m) is type(max_extrapolation_m) is float
             and type(pad_radius_m) is type(band_m) is type(margin_m) is type(knot_m) is float
             and type(penalty) is type(min_bend_radius_m) is type(edge_margin_m) is float
+            and type(intrinsics) is Intrinsics
             and depth.shape == (intrinsics.height, intrinsics.width)
         ):
             raw = _core.plan_surface_stroke(
@@ -349,6 +356,7 @@ def _plan_surface(
 ) -> StrokePlan:
     """``plan_stroke(method="surface")`` off its common case: every argument checked (named
     in an InputError when malformed), the core's dict made the plan's."""
+    check_intrinsics(intrinsics)
     if type(start) is tuple and len(start) == 2 and type(start[0]) is type(start[1]) is float:
         start_px = cast("tuple[float, float]", start)
     else:

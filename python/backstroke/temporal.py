@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .camera import Intrinsics, as_depth_array
+from .camera import Intrinsics, as_depth_array, check_intrinsics
 from .errors import InputError
 
 __all__ = [
@@ -92,6 +92,7 @@ def frame_list(frames: Sequence[NDArray[Any]] | NDArray[Any]) -> list[Any]:
 def depth_stack_m(items: Sequence[NDArray[Any]], intrinsics: Intrinsics) -> NDArray[np.float32]:
     """(N, H, W) float32 depths (m) of the frames, holes (0, negative, NaN) as NaN; raises
     :class:`InputError` naming the frame that is malformed."""
+    check_intrinsics(intrinsics)
     stack = np.empty((len(items), intrinsics.height, intrinsics.width), dtype=np.float32)
     for i, f in enumerate(items):
         try:
