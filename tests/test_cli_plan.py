@@ -151,3 +151,12 @@ def test_bad_option_values_are_refused_by_the_parser(capsys):
     assert "expected a pixel as U,V" in err and err.count("\n") == 1
     assert main(["plan", "--sample", "--method", "spline"]) == 2
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_max_noise_mm_refuses_a_frame_noisier_than_it_in_one_line(capsys):
+    code, out, err = run_cli(capsys, "plan", "--sample", "--max-noise-mm", "0.2")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "too noisy" in err and "(at most 0.2 mm" in err
+    code, out, _ = run_cli(capsys, "plan", "--sample", "--max-noise-mm", "0")
+    assert code == 0 and json.loads(out)["method"] == "surface"
+    assert main(["plan", "--sample", "--max-noise-mm", "-1"]) == 2

@@ -52,6 +52,30 @@ def test_noise_free_normals_equal_the_true_normals_to_a_tenth_of_a_degree(exact)
         assert np.abs(w[:, 2] - SMOOTH.depth(w[:, 0], w[:, 1])).max() < 1e-4
 
 
+def test_a_frame_far_noisier_than_a_d435_is_followed_or_refused_as_noise():
+    """4× a D435's stereo noise with 30 % holes split the back into fragments at the fixed
+    1 cm cut and was refused as "the stroke's end lies 0.04 m beyond the last valid depth
+    sample" — a wrong reason: the cut now follows the frame's own noise, and the plan stays
+    near the true normal. 8× is refused as too noisy, naming the residual scale."""
+    start, end = _pixel(0.05, -0.15), _pixel(0.05, 0.15)
+    four = render_back(K, SMOOTH, DepthNoise(subpixel=0.32, hole_fraction=0.3), seed=1)
+    plan = plan_stroke(four, K, start, end)
+    w = plan.waypoints_camera
+    err = _angles_deg(plan.normals_camera, SMOOTH.normal(w[:, 0], w[:, 1]))
+    assert err.mean() < 1.5 and err.max() < 3.0, (err.mean(), err.max())
+    assert 0.003 < plan.fit_rms_m < 0.005
+    eight = render_back(K, SMOOTH, DepthNoise(subpixel=0.64), seed=1)
+    with pytest.raises(
+        FitError, match=r"too noisy .* residual scale is [6-9]\.\d mm \(at most 5\.0"
+    ):
+        plan_stroke(eight, K, start, end)
+    assert len(plan_stroke(eight, K, start, end, max_noise_m=0.0)) > 250  # the check off
+    with pytest.raises(FitError, match="at most 3.0 mm"):
+        plan_stroke(four, K, start, end, max_noise_m=0.003)
+    with pytest.raises(InputError, match="max_noise_m"):
+        plan_stroke(four, K, start, end, max_noise_m=-1.0)
+
+
 def test_noisy_beside_the_spine_the_surface_rolls_and_beats_the_cubic(noisy):
     start, end = _pixel(0.05, -0.17), _pixel(0.05, 0.17)
     surf = plan_stroke(noisy, K, start, end)

@@ -84,6 +84,7 @@ def plan_surface_stroke(
     local_penalty: bool | None = None,
     min_bend_radius_m: float | None = None,
     edge_margin_m: float | None = None,
+    max_noise_m: float | None = None,
     robot_capsules: tuple[list[_ShapeTuple], NDArray[np.float64], NDArray[np.float64], float]
     | None = None,
     transform: NDArray[np.float64] | None = None,

@@ -65,6 +65,13 @@ DEFAULT_MIN_BEND_RADIUS_M = 0.03
 #: silhouette), so a surface plan that stays nearer than this for more than ``max_gap_m`` is
 #: refused with a FitError naming where and on which side. 0 turns the check off.
 DEFAULT_EDGE_MARGIN_M = 0.015
+#: The largest residual scale of the surface fit (m; the MAD of its residuals) whose frame is
+#: trusted: one D435 frame at 848×480 reads about 1 mm at 0.55 m and 4 mm at 1 m; a frame
+#: several times noisier than that (sunlight, a dark or glossy back, a failing camera) is
+#: refused with a FitError saying so. At 4× a D435's noise at 0.55 m (4.5 mm) the surface's
+#: normal is still 1.0° / 1.8° (mean / max) from the exact one on the analytic back, at 8×
+#: 2.2° / 3.5° (README, "Noisy frames"). 0 turns the check off.
+DEFAULT_MAX_NOISE_M = 0.005
 #: Across-stroke placement: ``constant`` holds it (the paper's x = const), ``in_plane`` keeps
 #: the waypoints on the stroke plane through the optical centre (the pixels' own line).
 LATERAL: tuple[str, ...] = ("constant", "in_plane")
@@ -115,6 +122,7 @@ def plan_stroke(
     local_penalty: bool = DEFAULT_LOCAL_PENALTY,
     min_bend_radius_m: float = DEFAULT_MIN_BEND_RADIUS_M,
     edge_margin_m: float = DEFAULT_EDGE_MARGIN_M,
+    max_noise_m: float = DEFAULT_MAX_NOISE_M,
 ) -> StrokePlan:
     """Plans a stroke from pixel ``start`` to pixel ``end`` (each (u, v)) on a depth frame.
 
@@ -129,7 +137,9 @@ def plan_stroke(
     averaged over the pad (``pad_radius_m``), y along the path; ``via`` pixels make the path a
     smooth curve through them; a path along which the back bends more tightly than a radius
     of ``min_bend_radius_m`` (a fold of the skin) is refused, and so is one that runs nearer
-    than ``edge_margin_m`` to the back's edge on either side (the pad would overhang it).
+    than ``edge_margin_m`` to the back's edge on either side (the pad would overhang it), and a
+    frame whose fit leaves a residual scale above ``max_noise_m`` (far noisier than a depth
+    camera).
     ``"cubic"`` follows the robust cubic fit of the profile (the paper); ``"linear"`` is the
     straight chord between the same end points at one orientation (``lateral`` and ``band_px``
     apply to these two only; no ``via``). ``lateral``: ``"constant"`` holds the across-stroke
@@ -169,6 +179,7 @@ def plan_stroke(
             and type(max_depth_m) is type(max_gap_m) is type(max_extrapolation_m) is float
             and type(pad_radius_m) is type(band_m) is type(margin_m) is type(knot_m) is float
             and type(penalty) is type(min_bend_radius_m) is type(edge_margin_m) is float
+            and type(max_noise_m) is float
             and type(intrinsics) is Intrinsics
             and depth.shape == (intrinsics.height, intrinsics.width)
         ):
@@ -194,6 +205,7 @@ def plan_stroke(
                 local_penalty,
                 min_bend_radius_m,
                 edge_margin_m,
+                max_noise_m,
             )
             raw["frame"] = "camera"
             raw["start_px"] = start
@@ -230,6 +242,7 @@ def plan_stroke(
                 penalty,
                 min_bend_radius_m,
                 edge_margin_m,
+                max_noise_m,
             ),
             self_filter,
             adaptive_penalty,
@@ -334,6 +347,7 @@ _SURFACE_NUMBERS = (
     "penalty",
     "min_bend_radius_m",
     "edge_margin_m",
+    "max_noise_m",
 )
 _U16, _F32 = np.dtype(np.uint16), np.dtype(np.float32)
 
@@ -383,7 +397,10 @@ def _plan_surface(
         for name, v in zip(_SURFACE_NUMBERS, numbers, strict=True)
         if name != "min_points"
     ]
-    min_d, max_d, max_gap, max_extra, pad, band, margin, knot, penalty, min_bend, edge = checked
+    min_d, max_d, max_gap, max_extra, pad, band, margin, knot, penalty, min_bend, edge = checked[
+        :11
+    ]
+    max_noise = checked[11]
     min_points = numbers[2]
     points = 50 if min_points is None else count("min_points", min_points, 0, 1_000_000)
     adaptive = (
@@ -435,6 +452,7 @@ def _plan_surface(
         local_penalty=local,
         min_bend_radius_m=min_bend,
         edge_margin_m=edge,
+        max_noise_m=max_noise,
         robot_capsules=capsules,
         transform=transform,
     )

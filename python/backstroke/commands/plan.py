@@ -14,6 +14,7 @@ from ..errors import InputError
 from ..frames import load_transform
 from ..plan import (
     DEFAULT_EDGE_MARGIN_M,
+    DEFAULT_MAX_NOISE_M,
     DEFAULT_MIN_BEND_RADIUS_M,
     DEFAULT_PAD_RADIUS_M,
     LATERAL,
@@ -111,6 +112,14 @@ def add_parser(sub: Any) -> None:
         help="surface: refuse a path nearer than this to the back's edge on either side "
         f"(mm; the pad would overhang the body), default {DEFAULT_EDGE_MARGIN_M * 1000:.0f}; "
         "0 turns the check off",
+    )
+    p.add_argument(
+        "--max-noise-mm",
+        type=_args.non_negative_float,
+        default=DEFAULT_MAX_NOISE_M * 1000.0,
+        help="surface: refuse a frame whose fit leaves a residual scale above this (mm; far "
+        f"noisier than a depth camera: sunlight, a failing sensor), default "
+        f"{DEFAULT_MAX_NOISE_M * 1000:.0f}; 0 turns the check off",
     )
     p.add_argument(
         "--lateral",
@@ -289,6 +298,7 @@ def make_plan(args: argparse.Namespace) -> StrokePlan:
         pad_radius_m=args.pad_mm / 1000.0,
         min_bend_radius_m=args.min_bend_mm / 1000.0,
         edge_margin_m=args.edge_mm / 1000.0,
+        max_noise_m=args.max_noise_mm / 1000.0,
     )
 
 

@@ -209,6 +209,14 @@ pub enum Error {
         /// The image direction of the missing side: `left`, `right`, `top` or `bottom`.
         towards: &'static str,
     },
+    /// The depth around the path is far noisier than a depth camera's stereo noise.
+    #[error("the depth around the path is too noisy to trust the back's shape: the surface fit's residual scale is {:.1} mm (at most {:.1} mm; one D435 frame reads about 1 mm at 0.55 m) — check the camera's view (sunlight, distance, exposure) or average frames", scale_m * 1e3, max_noise_m * 1e3)]
+    TooNoisy {
+        /// The fit's residual scale (MAD, metres).
+        scale_m: f64,
+        /// The largest accepted (metres).
+        max_noise_m: f64,
+    },
     /// A run of the stroke without depth data is longer than allowed.
     #[error("the profile has a {gap_m:.4} m stretch without depth data (allowed: {max_gap_m:.4} m); the fit would guess the back there")]
     DataGap {
@@ -391,6 +399,7 @@ impl Error {
             | Error::OffSurface { .. }
             | Error::TightBend { .. }
             | Error::NearEdge { .. }
+            | Error::TooNoisy { .. }
             | Error::DepthOutOfRange { unit: false, .. } => ErrorKind::Fit,
             Error::Unreachable { .. }
             | Error::JointLimit { .. }

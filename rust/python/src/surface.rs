@@ -128,7 +128,8 @@ fn plan_dict<'py>(
 #[pyo3(signature = (depth, intrinsics, depth_scale, pixels, step_m, band_m, margin_m,
     knot_m, pad_radius_m, min_depth_m, max_depth_m, press_depth_m, min_points, max_gap_m,
     max_extrapolation_m, stride_px = 1.0, penalty = None, adaptive_penalty = true,
-    local_penalty = None, min_bend_radius_m = None, edge_margin_m = None, robot_capsules = None,
+    local_penalty = None, min_bend_radius_m = None, edge_margin_m = None, max_noise_m = None,
+    robot_capsules = None,
     transform = None))]
 #[allow(clippy::too_many_arguments)]
 fn py_plan_surface_stroke<'py>(
@@ -154,6 +155,7 @@ fn py_plan_surface_stroke<'py>(
     local_penalty: Option<bool>,
     min_bend_radius_m: Option<f64>,
     edge_margin_m: Option<f64>,
+    max_noise_m: Option<f64>,
     robot_capsules: Option<FilterArgs<'py>>,
     transform: Option<PyReadonlyArray2<'py, f64>>,
 ) -> BindResult<Bound<'py, PyDict>> {
@@ -188,6 +190,7 @@ fn py_plan_surface_stroke<'py>(
             adaptive_penalty,
             local_penalty: local_penalty.unwrap_or(SurfaceConfig::default().local_penalty),
             edge_margin_m: edge_margin_m.unwrap_or(SurfaceConfig::default().edge_margin_m),
+            max_noise_m: max_noise_m.unwrap_or(SurfaceConfig::default().max_noise_m),
             ..SurfaceConfig::default()
         },
         step_m,

@@ -6,7 +6,9 @@ use crate::camera::{DepthRange, DepthView, Intrinsics};
 use crate::profile::PointFilter;
 
 use super::curve::ImageCurve;
-use super::{INCIDENCE_TAN, JUMP_M};
+use super::INCIDENCE_TAN;
+#[cfg(doc)]
+use super::JUMP_M;
 
 /// Region label of a hole (no valid depth).
 pub(super) const NO_REGION: u32 = u32::MAX;
@@ -214,7 +216,8 @@ impl Moments {
 }
 
 /// 4-connected regions of valid samples whose depths differ by at most what one surface at
-/// 80° incidence explains (and at least [`JUMP_M`]).
+/// 80° incidence explains (and at least [`JUMP_M`], more on a frame whose noise alone would
+/// split the back: [`noise_scale_m`]).
 pub(super) struct Regions {
     /// Region of each sample, [`NO_REGION`] at holes; regions are numbered in the order of
     /// their first sample.
@@ -250,19 +253,21 @@ impl Regions {
         lattice: &Lattice,
         stride: f64,
         f: f64,
+        min_jump_m: f64,
         reference: [f64; 3],
         storage: Vec<u32>,
     ) -> Self {
         let (ni, nj) = (lattice.ni, lattice.nj);
         let p = &lattice.p;
-        // spread(min(z, z')) = max(JUMP_M, stride·min(z, z')·tan 80° / f); a hole's NaN fails.
+        // spread(min(z, z')) = max(min_jump_m, stride·min(z, z')·tan 80° / f) (`min_jump_m`:
+        // `JUMP_M`, or more on a noisy frame); a hole's NaN fails.
         // `z` is a valid (positive) depth: the comparisons below are `min` and `max` exactly
         // (a NaN `zm` picks `z`, as `min` does), without their NaN handling.
         let slope = stride * INCIDENCE_TAN / f;
         let joined = |z: f64, zm: f64| {
             let lo = if zm < z { zm } else { z };
             let s = slope * lo;
-            (zm - z).abs() <= if s > JUMP_M { s } else { JUMP_M }
+            (zm - z).abs() <= if s > min_jump_m { s } else { min_jump_m }
         };
         let mut parent = storage;
         parent.clear();
@@ -342,11 +347,106 @@ impl Regions {
         }
     }
 
+    /// The share of the valid samples that lie in regions of fewer than `size` samples.
+    pub(super) fn share_in_fragments(&self, size: usize, n_valid: usize) -> f64 {
+        let small: usize = self.size.iter().filter(|&&n| n < size).sum();
+        small as f64 / n_valid.max(1) as f64
+    }
+
     /// The back: the region with most samples near the path (then the larger; the last of
     /// equals).
     pub(super) fn main(&self) -> Option<u32> {
         (0..self.size.len())
             .max_by_key(|&l| (self.near[l], self.size[l]))
             .map(|l| l as u32)
+    }
+}
+
+/// The depth noise of one sample (metres), robustly, from the second differences across the
+/// band (`z[j−1] − 2 z[j] + z[j+1]` of valid neighbours): their variance is 6 σ² for
+/// independent noise and the back's own curvature adds about a micrometre at a 1–2 mm pitch,
+/// so σ = 1.4826 · median|Δ²| / √6. None with fewer than 100 triples.
+pub(super) fn noise_scale_m(lattice: &Lattice) -> Option<f64> {
+    let (ni, nj, p) = (lattice.ni, lattice.nj, &lattice.p);
+    let mut d2: Vec<f64> = Vec::with_capacity(ni * nj.saturating_sub(2));
+    for row in p.chunks_exact(nj).take(ni) {
+        for w in row.windows(3) {
+            let v = w[0][2] - 2.0 * w[1][2] + w[2][2];
+            if v.is_finite() {
+                d2.push(v.abs());
+            }
+        }
+    }
+    if d2.len() < 100 {
+        return None;
+    }
+    let mid = d2.len() / 2;
+    let (_, m, _) = d2.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(1.4826 * *m / 6f64.sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::JUMP_M;
+
+    /// A lattice of `ni × nj` samples on a curved surface with Gaussian noise `sigma_m` (a
+    /// fixed xorshift draw), every seventh sample a hole.
+    fn lattice(ni: usize, nj: usize, sigma_m: f64) -> Lattice {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut u01 = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let p: Vec<[f64; 3]> = (0..ni * nj)
+            .map(|k| {
+                let (x, y) = ((k % nj) as f64 * 0.0013, (k / nj) as f64 * 0.0013);
+                let n = (-2.0 * u01().ln()).sqrt() * (std::f64::consts::TAU * u01()).cos();
+                let z = if k % 7 == 3 {
+                    f64::NAN
+                } else {
+                    0.55 + 1.5 * x * x + 0.4 * y * y + sigma_m * n
+                };
+                [x, y, z]
+            })
+            .collect();
+        let n_valid = p.iter().filter(|q| !q[2].is_nan()).count();
+        Lattice {
+            ni,
+            nj,
+            half: (nj / 2) as i64,
+            p,
+            n_valid,
+        }
+    }
+
+    #[test]
+    fn the_noise_scale_is_the_samples_own() {
+        for sigma in [0.0005, 0.001, 0.004, 0.01] {
+            let est = noise_scale_m(&lattice(200, 61, sigma)).unwrap();
+            assert!(
+                (est / sigma - 1.0).abs() < 0.05,
+                "σ {sigma}: estimated {est}"
+            );
+        }
+        assert!(noise_scale_m(&lattice(200, 61, 0.0)).unwrap() < 1e-5);
+        assert_eq!(noise_scale_m(&lattice(3, 5, 0.001)), None);
+    }
+
+    #[test]
+    fn noise_splits_the_lattice_at_the_fixed_cut_and_not_at_the_noise_cut() {
+        let l = lattice(200, 61, 0.007); // 6× one D435 frame's noise at 0.55 m
+        let f = 426.0;
+        let fixed = Regions::label(&l, 1.0, f, JUMP_M, [0.0; 3], Vec::new());
+        let share = fixed.share_in_fragments(16, l.n_valid);
+        assert!(share > 0.05, "fragments {share}");
+        let sigma = noise_scale_m(&l).unwrap();
+        let cut = 5.0 * std::f64::consts::SQRT_2 * sigma;
+        let noisy = Regions::label(&l, 1.0, f, cut, [0.0; 3], Vec::new());
+        assert!(noisy.share_in_fragments(16, l.n_valid) < 0.001);
+        let main = noisy.main().unwrap() as usize;
+        assert!(noisy.size[main] as f64 > 0.999 * l.n_valid as f64);
     }
 }

@@ -41,6 +41,16 @@ use spline::{Axis, HeightField};
 
 /// Smallest depth step (metres) between lattice neighbours that splits two surfaces.
 pub const JUMP_M: f64 = 0.01;
+/// Regions smaller than this many samples are fragments (flying pixels, edges, noise).
+const FRAGMENT_SAMPLES: usize = 16;
+/// When more than this share of the band's samples lie in fragments, the frame's noise split
+/// the back at the `JUMP_M` cut (one D435 frame at 0.55 m, 1–4× its noise: ≤ 2.2 %; 4× with
+/// 30 % holes: 18 %), and the lattice is labelled again with a cut at
+/// [`NOISE_CUT_SIGMAS`] times the noise of a difference of two samples.
+const FRAGMENTED_SHARE: f64 = 0.05;
+/// How many standard deviations of the difference of two samples' noise the cut of a noisy
+/// frame lies at (5: noise alone splits one neighbour pair in 1.7 million).
+pub const NOISE_CUT_SIGMAS: f64 = 5.0;
 /// A side region joins the back when the first fit passes it this closely (median, metres).
 pub const JOIN_M: f64 = 0.01;
 /// Samples of other regions this far from the back's principal plane (metres) neither widen
@@ -115,16 +125,21 @@ pub struct SurfaceConfig {
     /// 0 turns the check off): nearer the body's edge the pad overhangs it and the flank,
     /// seen at grazing incidence, gives no trustworthy normal.
     pub edge_margin_m: f64,
+    /// Largest residual scale (MAD of the fit's residuals, metres) of a frame whose shape is
+    /// trusted (0 turns the check off): one D435 frame reads about 1 mm at 0.55 m and 4 mm at
+    /// 1 m; a frame several times noisier than the camera's stereo noise (sunlight, a dark or
+    /// glossy back, a fault) is refused rather than followed.
+    pub max_noise_m: f64,
 }
 
 impl Default for SurfaceConfig {
     /// ±4 cm band, 3 cm margins, every pixel, 1 cm knots, penalty 0.05 at a 1 mm noise
     /// scale and following the noise, two robust rounds (measured on ANNY backs: README,
-    /// "The back as a surface").
+    /// "The back as a surface"); frames with a residual scale above 5 mm refused.
     ///
     /// ```
     /// let c = backstroke_core::surface::SurfaceConfig::default();
-    /// assert_eq!(c.band_m, 0.04);
+    /// assert_eq!((c.band_m, c.max_noise_m), (0.04, 0.005));
     /// ```
     fn default() -> Self {
         Self {
@@ -141,6 +156,7 @@ impl Default for SurfaceConfig {
             max_gap_m: 0.03,
             max_extrapolation_m: 0.01,
             edge_margin_m: 0.015,
+            max_noise_m: 0.005,
         }
     }
 }
@@ -211,6 +227,7 @@ impl SurfaceConfig {
             self.band_m,
             "must lie in [0, band_m] m",
         )?;
+        non_negative("max_noise_m", self.max_noise_m)?;
         self.depth_range.validated()?;
         Ok(self)
     }
@@ -345,15 +362,26 @@ impl Surface {
             });
         }
 
-        // Connected regions of one surface.
+        // Connected regions of one surface. A frame much noisier than a D435's (a poorly
+        // textured back, sunlight, another camera) splits the back into fragments at the
+        // `JUMP_M` cut: then the cut follows the frame's own noise.
         let reference = [0.0, 0.0, z_ref];
-        let regions = Regions::label(
+        let mut regions = Regions::label(
             &lattice,
             stride,
             f,
+            JUMP_M,
             reference,
             std::mem::take(&mut ws.labels),
         );
+        if regions.share_in_fragments(FRAGMENT_SAMPLES, n_points) > FRAGMENTED_SHARE {
+            if let Some(sigma) = band::noise_scale_m(&lattice) {
+                let jump = NOISE_CUT_SIGMAS * std::f64::consts::SQRT_2 * sigma;
+                if jump > JUMP_M {
+                    regions = Regions::label(&lattice, stride, f, jump, reference, regions.label);
+                }
+            }
+        }
         let main = regions.main().expect("valid samples exist");
         let moments = regions.moments[main as usize];
         let n_main = moments.n;
@@ -497,6 +525,12 @@ impl Surface {
             &mut acc,
             buf,
         )?;
+        if config.max_noise_m > 0.0 && scale > config.max_noise_m {
+            return Err(Error::TooNoisy {
+                scale_m: scale,
+                max_noise_m: config.max_noise_m,
+            });
+        }
         let (ss, sw, n_inliers) = robust.weighted_squares(&field, &weight, buf);
         if n_inliers < config.min_points {
             return Err(Error::TooFewPoints {
