@@ -15,7 +15,7 @@ __all__ = [
     "deproject",
     "fit_cubic",
     "fit_robust_line",
-    "last_core_call_s",
+    "last_call_s",
     "plan_stroke",
     "plan_surface_stroke",
     "profile_lines",
@@ -84,11 +84,12 @@ def plan_surface_stroke(
     local_penalty: bool | None = None,
     min_bend_radius_m: float | None = None,
     edge_margin_m: float | None = None,
+    max_noise_m: float | None = None,
     robot_capsules: tuple[list[_ShapeTuple], NDArray[np.float64], NDArray[np.float64], float]
     | None = None,
     transform: NDArray[np.float64] | None = None,
 ) -> dict[str, Any]: ...
-def last_core_call_s() -> float: ...
+def last_call_s() -> tuple[float, float]: ...
 def surface_path_poses(
     points_camera: NDArray[np.float64],
     normals_camera: NDArray[np.float64],
