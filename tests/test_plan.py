@@ -207,8 +207,9 @@ def test_plan_holds_every_field_and_stays_frozen(intrinsics, noisy_depth, back, 
     assert again.to_json() == plan.to_json()
 
 
+@pytest.mark.parametrize("method", ["surface", "cubic", "linear"])
 @pytest.mark.parametrize("dtype", ["uint16", "float32"])
-def test_the_surface_fast_path_equals_the_checked_path(intrinsics, back, dtype):
+def test_the_fast_path_equals_the_checked_path(intrinsics, back, dtype, method):
     """plan_stroke's common case (native frame, float tuples and settings) skips the checks
     and calls the core by position; any other spelling of the same arguments goes through
     every check and keywords. Both give the same plan, bit for bit."""
@@ -220,17 +221,17 @@ def test_the_surface_fast_path_equals_the_checked_path(intrinsics, back, dtype):
         depth = (depth * intrinsics.depth_scale).astype(np.float32)  # metres, 0 still a hole
     start, end = stroke_pixels(intrinsics, back)
     start, end = (float(start[0]), float(start[1])), (float(end[0]), float(end[1]))
-    fast = plan_stroke(depth, intrinsics, start, end, press_depth_m=0.002, step_m=0.002)
+    kw = {"method": method, "press_depth_m": 0.002, "step_m": 0.002}
+    fast = plan_stroke(depth, intrinsics, start, end, **kw)  # type: ignore[arg-type]
+    kw["press_depth_m"] = np.float64(0.002)
     checked = plan_stroke(
         depth,
         intrinsics,
         list(start),
         np.asarray(end),
         via=[],
-        press_depth_m=np.float64(0.002),
-        step_m=0.002,
-        min_points=50,
-        lateral="in_plane",
+        min_points=50 if method == "surface" else 20,
+        **kw,  # type: ignore[arg-type]
     )
     for f in dataclasses.fields(fast):
         a, b = getattr(fast, f.name), getattr(checked, f.name)
@@ -239,6 +240,9 @@ def test_the_surface_fast_path_equals_the_checked_path(intrinsics, back, dtype):
         else:
             assert a == b, f.name
     with pytest.raises(InputError, match="step_m must be a number"):
-        plan_stroke(depth, intrinsics, start, end, step_m=True)
-    with pytest.raises(InputError, match="local_penalty must be True or False"):
-        plan_stroke(depth, intrinsics, start, end, local_penalty=1)
+        plan_stroke(depth, intrinsics, start, end, method=method, step_m=True)
+    with pytest.raises(InputError, match="band_px = 51 is out of range"):
+        plan_stroke(depth, intrinsics, start, end, method=method, band_px=51)
+    if method == "surface":
+        with pytest.raises(InputError, match="local_penalty must be True or False"):
+            plan_stroke(depth, intrinsics, start, end, local_penalty=1)

@@ -48,7 +48,6 @@ def plan_stroke(
     depth_scale: float,
     start_px: tuple[float, float],
     end_px: tuple[float, float],
-    *,
     method: str,
     lateral: str,
     step_m: float,

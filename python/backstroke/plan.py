@@ -82,14 +82,6 @@ def _readonly(a: NDArray[Any]) -> NDArray[Any]:
     return a
 
 
-def _new_plan(**values: Any) -> StrokePlan:
-    """``StrokePlan(**values)`` (every field given) without the frozen dataclass's per-field
-    ``object.__setattr__``: a quarter of ``plan_stroke``'s Python time (it validates nothing)."""
-    plan = object.__new__(StrokePlan)
-    plan.__dict__.update(values)
-    return plan
-
-
 _IDENTITY = _readonly(np.eye(4))
 _CONSTANT_ROLL: dict[int, NDArray[np.float64]] = {}
 
@@ -250,6 +242,47 @@ def plan_stroke(
         )
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if (
+        type(start) is tuple
+        and type(end) is tuple
+        and len(start) == 2
+        and len(end) == 2
+        and type(start[0]) is type(start[1]) is type(end[0]) is type(end[1]) is float
+        and type(depth) is np.ndarray
+        and (depth.dtype is _U16 or depth.dtype is _F32)
+        and type(via) is tuple
+        and len(via) == 0
+        and T_robot_camera is None
+        and self_filter is None
+        and min_points is None
+        and type(band_px) is int
+        and 0 <= band_px <= 50
+        and type(lateral) is str
+        and (lateral == "constant" or lateral == "in_plane")
+        and type(step_m) is type(press_depth_m) is type(min_depth_m) is float
+        and type(max_depth_m) is type(max_gap_m) is type(max_extrapolation_m) is float
+        and type(intrinsics) is Intrinsics
+        and depth.shape == (intrinsics.height, intrinsics.width)
+    ):
+        # the common case, as for the surface above
+        raw = _core.plan_stroke(
+            depth,
+            intrinsics.as_core(),
+            intrinsics.depth_scale,
+            start,
+            end,
+            method,
+            lateral,
+            step_m,
+            band_px,
+            min_depth_m,
+            max_depth_m,
+            press_depth_m,
+            20,
+            max_gap_m,
+            max_extrapolation_m,
+        )
+        return _profile_plan(raw, lateral, start, end, press_depth_m, step_m, None)
     start_px, end_px = pixel("start", start), pixel("end", end)
     arr = as_depth_array(depth, intrinsics)
     capsules = None if self_filter is None else filter_args(self_filter)
@@ -277,52 +310,50 @@ def plan_stroke(
         max_extrapolation_m=number("max_extrapolation_m", max_extrapolation_m),
         robot_capsules=capsules,
     )
-    poses_camera: NDArray[np.float64] = raw["poses_camera"]
-    normals_camera: NDArray[np.float64] = raw["normals_camera"]
-    if T_robot_camera is None:
-        frame, T = "camera", _IDENTITY
-        poses, normals, positions = poses_camera, normals_camera, raw["positions_camera"]
-    else:
-        T = _readonly(check_rigid("T_robot_camera", T_robot_camera))
-        frame = "robot"
-        poses = _core.transform_poses(poses_camera, T)
-        normals = normals_camera @ T[:3, :3].T
-        positions = np.ascontiguousarray(poses[:, :3, 3])
-    n = poses.shape[0]
+    T = None if T_robot_camera is None else check_rigid("T_robot_camera", T_robot_camera)
+    return _profile_plan(raw, lateral, start_px, end_px, press, step, T)
+
+
+def _profile_plan(
+    raw: dict[str, Any],
+    lateral: str,
+    start_px: tuple[float, float],
+    end_px: tuple[float, float],
+    press_depth_m: float,
+    step_m: float,
+    T_robot_camera: NDArray[np.float64] | None,
+) -> StrokePlan:
+    """The cubic/linear plan from the core's dict (its fields' names, camera frame, arrays
+    read-only): the lateral tilt added, and everything moved into the robot frame when
+    ``T_robot_camera`` (checked rigid) is given."""
+    poses_camera: NDArray[np.float64] = raw["poses"]
+    n = poses_camera.shape[0]
     if lateral == "constant":
         roll = _CONSTANT_ROLL.get(n)
         if roll is None:
             roll = _CONSTANT_ROLL.setdefault(n, _readonly(np.zeros(n)))
     else:
-        roll = _readonly(_roll(poses_camera[:, :3, 1], normals_camera))
-    c = raw["coefficients"]
-    return _new_plan(
-        method=method,
-        frame=frame,
-        coefficients=(c[0], c[1], c[2], c[3]),
-        fit_rms_m=raw["fit_rms_m"],
-        n_points=raw["n_points"],
-        n_inliers=raw["n_inliers"],
-        max_gap_m=raw["max_gap_m"],
-        start_px=start_px,
-        end_px=end_px,
-        s_m=_readonly(raw["s_m"]),
-        waypoints_camera=_readonly(raw["waypoints_camera"]),
-        tilt_rad=_readonly(raw["tilt_rad"]),
-        roll_rad=roll,
-        normals_camera=_readonly(normals_camera),
-        positions=_readonly(positions),
-        poses=_readonly(poses),
-        normals=_readonly(normals),
-        press_depth_m=press,
-        step_m=step,
-        profile_sz_m=_readonly(raw["profile_sz_m"]),
-        inlier_mask=_readonly(raw["inlier_mask"]),
-        T_frame_camera=T,
-        via_px=(),
-        arc_m=None,
-        pad_radius_m=0.0,
-    )
+        roll = _readonly(_roll(poses_camera[:, :3, 1], raw["normals_camera"]))
+    raw["roll_rad"] = roll
+    if T_robot_camera is None:
+        raw["frame"], raw["T_frame_camera"] = "camera", _IDENTITY
+    else:
+        T = _readonly(T_robot_camera)
+        poses = _core.transform_poses(poses_camera, T)
+        raw["frame"], raw["T_frame_camera"] = "robot", T
+        raw["poses"] = _readonly(poses)
+        raw["normals"] = _readonly(raw["normals_camera"] @ T[:3, :3].T)
+        raw["positions"] = _readonly(np.ascontiguousarray(poses[:, :3, 3]))
+    raw["start_px"] = start_px
+    raw["end_px"] = end_px
+    raw["press_depth_m"] = press_depth_m
+    raw["step_m"] = step_m
+    raw["via_px"] = ()
+    raw["arc_m"] = None
+    raw["pad_radius_m"] = 0.0
+    plan = object.__new__(StrokePlan)
+    object.__setattr__(plan, "__dict__", raw)
+    return plan
 
 
 def _roll(tangent: NDArray[np.float64], normal: NDArray[np.float64]) -> NDArray[np.float64]:

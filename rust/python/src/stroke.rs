@@ -13,8 +13,10 @@ use backstroke_core::Error;
 use nalgebra::{Isometry3, IsometryMatrix3, Matrix4, Vector3};
 use ndarray::{Array1, Array2, Array3, ArrayView2, ArrayView3};
 use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    IntoPyArray, PyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArray3, PyUntypedArrayMethods,
 };
+use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -114,52 +116,79 @@ fn fit_dict<'py>(py: Python<'py>, fit: &CubicFit, d: &Bound<'py, PyDict>) -> PyR
     Ok(())
 }
 
+/// The profile plan as the dict `backstroke.StrokePlan` is filled from: its fields' names
+/// (the ones Python knows — pixels, frame, settings, the lateral tilt — are added there), the
+/// poses, positions and normals in the camera frame, every array read-only.
+/// `a` with numpy's WRITEABLE flag cleared: a plan's arrays are read-only in Python, and one
+/// flag here is cheaper than one `setflags` call per array there.
+pub fn read_only<T: numpy::Element, D: ndarray::Dimension>(
+    a: Bound<'_, PyArray<T, D>>,
+) -> Bound<'_, PyArray<T, D>> {
+    // SAFETY: the array was just created from a Rust buffer and nothing else refers to it yet;
+    // clearing the flag is what numpy's own PyArray_CLEARFLAGS does.
+    unsafe {
+        (*a.as_array_ptr()).fields.flags &= !numpy::npyffi::NPY_ARRAY_WRITEABLE;
+    }
+    a
+}
+
 fn plan_dict<'py>(py: Python<'py>, plan: StrokePlan) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("method", plan.method.name())?;
-    fit_dict(py, &plan.fit, &d)?;
-    d.set_item("samples", plan.samples)?;
-    d.set_item("n_points", plan.n_points)?;
+    let fit = &plan.fit;
+    let c = fit.coefficients;
+    d.set_item(intern!(py, "method"), plan.method.name())?;
+    d.set_item(intern!(py, "coefficients"), (c[0], c[1], c[2], c[3]))?;
+    d.set_item(intern!(py, "fit_rms_m"), fit.rms_m)?;
+    d.set_item(intern!(py, "n_points"), plan.n_points)?;
+    d.set_item(intern!(py, "n_inliers"), fit.n_inliers)?;
+    d.set_item(intern!(py, "max_gap_m"), fit.max_gap_m)?;
+    let inliers: Vec<bool> = fit.weights.iter().map(|&w| w > 0.0).collect();
     d.set_item(
-        "s_axis",
-        plan.frame.s_axis.iter().copied().collect::<Vec<_>>(),
+        intern!(py, "inlier_mask"),
+        read_only(Array1::from(inliers).into_pyarray(py)),
     )?;
-    d.set_item(
-        "w_axis",
-        plan.frame.w_axis.iter().copied().collect::<Vec<_>>(),
-    )?;
-    d.set_item("w_m", plan.frame.w_m)?;
-    d.set_item("kappa", plan.frame.kappa)?;
     let profile = Array2::from_shape_fn((plan.profile_sz_m.len(), 2), |(i, c)| {
         plan.profile_sz_m[i][c]
     });
-    d.set_item("profile_sz_m", profile.into_pyarray(py))?;
-    d.set_item("s_m", Array1::from(plan.s_m).into_pyarray(py))?;
-    d.set_item("tilt_rad", Array1::from(plan.tilt_rad).into_pyarray(py))?;
     d.set_item(
-        "waypoints_camera",
-        rows3(&plan.waypoints_camera).into_pyarray(py),
+        intern!(py, "profile_sz_m"),
+        read_only(profile.into_pyarray(py)),
     )?;
     d.set_item(
-        "normals_camera",
-        rows3(&plan.normals_camera).into_pyarray(py),
+        intern!(py, "s_m"),
+        read_only(Array1::from(plan.s_m).into_pyarray(py)),
     )?;
+    d.set_item(
+        intern!(py, "tilt_rad"),
+        read_only(Array1::from(plan.tilt_rad).into_pyarray(py)),
+    )?;
+    d.set_item(
+        intern!(py, "waypoints_camera"),
+        read_only(rows3(&plan.waypoints_camera).into_pyarray(py)),
+    )?;
+    let normals = read_only(rows3(&plan.normals_camera).into_pyarray(py));
+    d.set_item(intern!(py, "normals_camera"), &normals)?;
+    d.set_item(intern!(py, "normals"), &normals)?;
     let positions: Vec<Vector3<f64>> = plan
         .poses_camera
         .iter()
         .map(|p| p.translation.vector)
         .collect();
-    d.set_item("positions_camera", rows3(&positions).into_pyarray(py))?;
     d.set_item(
-        "poses_camera",
-        pose_matrices_array(&plan.poses_camera).into_pyarray(py),
+        intern!(py, "positions"),
+        read_only(rows3(&positions).into_pyarray(py)),
+    )?;
+    d.set_item(
+        intern!(py, "poses"),
+        read_only(pose_matrices_array(&plan.poses_camera).into_pyarray(py)),
     )?;
     Ok(d)
 }
 
 /// Plans a stroke on a depth frame; returns a dict of camera-frame arrays (see `plan.py`).
 #[pyfunction(name = "plan_stroke")]
-#[pyo3(signature = (depth, intrinsics, depth_scale, start_px, end_px, *, method, lateral,
+// Every parameter may be given by position (`plan_stroke`'s common case passes them so).
+#[pyo3(signature = (depth, intrinsics, depth_scale, start_px, end_px, method, lateral,
     step_m, band_px, min_depth_m, max_depth_m, press_depth_m, min_points, max_gap_m,
     max_extrapolation_m, robot_capsules = None))]
 #[allow(clippy::too_many_arguments)]

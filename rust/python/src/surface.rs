@@ -9,7 +9,7 @@ use backstroke_core::surface_stroke::{
 use backstroke_core::Error;
 use nalgebra::{IsometryMatrix3, Vector3};
 use ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray, PyArray1, PyArray3, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray3, PyReadonlyArray2};
 use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -17,7 +17,7 @@ use pyo3::types::PyDict;
 use crate::camera::{intrinsics, DepthArray, IntrinsicsTuple};
 use crate::errors::BindResult;
 use crate::scene::{self_filter, FilterArgs};
-use crate::stroke::{matrix4, pose_matrices_array, rows3};
+use crate::stroke::{matrix4, pose_matrices_array, read_only, rows3};
 
 /// A count argument from Python: any integer; a negative or huge one is an InputError naming
 /// it instead of an OverflowError.
@@ -31,19 +31,6 @@ fn count(name: &'static str, v: i64, max: i64) -> BindResult<usize> {
         .into());
     }
     Ok(v as usize)
-}
-
-/// `a` with numpy's WRITEABLE flag cleared: a plan's arrays are read-only in Python, and one
-/// flag here is cheaper than one `setflags` call per array there.
-fn read_only<T: numpy::Element, D: ndarray::Dimension>(
-    a: Bound<'_, PyArray<T, D>>,
-) -> Bound<'_, PyArray<T, D>> {
-    // SAFETY: the array was just created from a Rust buffer and nothing else refers to it yet;
-    // clearing the flag is what numpy's own PyArray_CLEARFLAGS does.
-    unsafe {
-        (*a.as_array_ptr()).fields.flags &= !numpy::npyffi::NPY_ARRAY_WRITEABLE;
-    }
-    a
 }
 
 /// The plan as the dict `backstroke.StrokePlan` is filled from: its fields' names (the ones
