@@ -144,42 +144,45 @@ def plan_stroke(
     inside the same Rust call. Raises :class:`InputError` for malformed input (naming the
     argument) and :class:`FitError` when the depth data cannot support the fit.
     """
+    # The common case — a native frame of the right shape, pixel tuples of floats, float
+    # settings, no via, transform or filter — by identity and type tests alone, the core called
+    # by position: on a cache the 2 ms core call has just flushed, every Python line and every
+    # keyword matched costs. Anything else takes the checked paths below.
+    common = (
+        type(start) is tuple
+        and type(end) is tuple
+        and len(start) == 2
+        and len(end) == 2
+        and type(start[0]) is type(start[1]) is type(end[0]) is type(end[1]) is float
+        and type(depth) is np.ndarray
+        and (depth.dtype is _U16 or depth.dtype is _F32)
+        and type(via) is tuple
+        and len(via) == 0
+        and T_robot_camera is None
+        and self_filter is None
+        and min_points is None
+        and type(band_px) is int
+        and 0 <= band_px <= 50
+        and type(lateral) is str
+        and (lateral == "constant" or lateral == "in_plane")
+        and type(step_m) is type(press_depth_m) is type(min_depth_m) is float
+        and type(max_depth_m) is type(max_gap_m) is type(max_extrapolation_m) is float
+        and type(intrinsics) is Intrinsics
+        and depth.shape == (intrinsics.height, intrinsics.width)
+    )
     if method == "surface":
-        # The common case — a native frame of the right shape, pixel tuples of floats, float
-        # settings, no via, transform or filter — by identity and type tests alone, the core
-        # called by position: on a cache the 2 ms core call has just flushed, every Python
-        # line and every keyword matched costs. Anything else takes the checked path below.
         if (
-            type(start) is tuple
-            and type(end) is tuple
-            and len(start) == 2
-            and len(end) == 2
-            and type(start[0]) is type(start[1]) is type(end[0]) is type(end[1]) is float
-            and type(depth) is np.ndarray
-            and (depth.dtype is _U16 or depth.dtype is _F32)
-            and type(via) is tuple
-            and len(via) == 0
-            and T_robot_camera is None
-            and self_filter is None
-            and min_points is None
-            and type(band_px) is int
-            and band_px == 0
-            and type(lateral) is str
-            and (lateral == "constant" or lateral == "in_plane")
+            common
             and type(adaptive_penalty) is type(local_penalty) is bool
-            and type(step_m) is type(press_depth_m) is type(min_depth_m) is float
-            and type(max_depth_m) is type(max_gap_m) is type(max_extrapolation_m) is float
             and type(pad_radius_m) is type(band_m) is type(margin_m) is type(knot_m) is float
             and type(penalty) is type(min_bend_radius_m) is type(edge_margin_m) is float
             and type(max_noise_m) is float
-            and type(intrinsics) is Intrinsics
-            and depth.shape == (intrinsics.height, intrinsics.width)
         ):
             raw = _core.plan_surface_stroke(
                 depth,
                 intrinsics.as_core(),
                 intrinsics.depth_scale,
-                [start, end],
+                [start, end],  # type: ignore[list-item]  # tuples of floats: `common`
                 step_m,
                 band_m,
                 margin_m,
@@ -242,35 +245,13 @@ def plan_stroke(
         )
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if (
-        type(start) is tuple
-        and type(end) is tuple
-        and len(start) == 2
-        and len(end) == 2
-        and type(start[0]) is type(start[1]) is type(end[0]) is type(end[1]) is float
-        and type(depth) is np.ndarray
-        and (depth.dtype is _U16 or depth.dtype is _F32)
-        and type(via) is tuple
-        and len(via) == 0
-        and T_robot_camera is None
-        and self_filter is None
-        and min_points is None
-        and type(band_px) is int
-        and 0 <= band_px <= 50
-        and type(lateral) is str
-        and (lateral == "constant" or lateral == "in_plane")
-        and type(step_m) is type(press_depth_m) is type(min_depth_m) is float
-        and type(max_depth_m) is type(max_gap_m) is type(max_extrapolation_m) is float
-        and type(intrinsics) is Intrinsics
-        and depth.shape == (intrinsics.height, intrinsics.width)
-    ):
-        # the common case, as for the surface above
+    if common:
         raw = _core.plan_stroke(
             depth,
             intrinsics.as_core(),
             intrinsics.depth_scale,
-            start,
-            end,
+            start,  # type: ignore[arg-type]  # a tuple of floats: `common`
+            end,  # type: ignore[arg-type]
             method,
             lateral,
             step_m,
@@ -282,7 +263,7 @@ def plan_stroke(
             max_gap_m,
             max_extrapolation_m,
         )
-        return _profile_plan(raw, lateral, start, end, press_depth_m, step_m, None)
+        return _profile_plan(raw, lateral, start, end, press_depth_m, step_m, None)  # type: ignore[arg-type]
     start_px, end_px = pixel("start", start), pixel("end", end)
     arr = as_depth_array(depth, intrinsics)
     capsules = None if self_filter is None else filter_args(self_filter)
