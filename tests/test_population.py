@@ -234,7 +234,10 @@ def test_shipped_samples_sweep(tmp_path: Path) -> None:
 
 
 def test_anny_bodies_and_mesh_cache(tmp_path: Path) -> None:
-    pytest.importorskip("body_models")
+    import importlib.util
+
+    if importlib.util.find_spec("anny") is None or importlib.util.find_spec("body_models") is None:
+        pytest.skip("ANNY's data needs: pip install --no-deps anny (as .ci/run does)")
     cfg = SweepConfig(bodies=1, seed=2, geometric=True, mannequin=False, methods=("cubic",))
     first = run_sweep(cfg, tmp_path / "a", LocalExecutor(1)).rows
     assert first[0]["status"] == "ok", first[0]["error"]
