@@ -202,17 +202,17 @@ def plan_stroke(
                 edge_margin_m,
                 max_noise_m,
             )
-            raw["frame"] = "camera"
-            raw["start_px"] = start
-            raw["end_px"] = end
-            raw["press_depth_m"] = press_depth_m
-            raw["step_m"] = step_m
-            raw["T_frame_camera"] = _IDENTITY
-            raw["via_px"] = ()
-            raw["pad_radius_m"] = pad_radius_m
-            plan = object.__new__(StrokePlan)
-            object.__setattr__(plan, "__dict__", raw)
-            return plan
+            return _stroke_plan(
+                raw,
+                "camera",
+                _IDENTITY,
+                start,  # type: ignore[arg-type]  # tuples of floats: `common`
+                end,  # type: ignore[arg-type]
+                press_depth_m,
+                step_m,
+                (),
+                pad_radius_m,
+            )
         return _plan_surface(
             depth,
             intrinsics,
@@ -316,22 +316,40 @@ def _profile_plan(
     else:
         roll = _readonly(_roll(poses_camera[:, :3, 1], raw["normals_camera"]))
     raw["roll_rad"] = roll
+    raw["arc_m"] = None
     if T_robot_camera is None:
-        raw["frame"], raw["T_frame_camera"] = "camera", _IDENTITY
+        frame, T = "camera", _IDENTITY
     else:
-        T = _readonly(T_robot_camera)
+        frame, T = "robot", _readonly(T_robot_camera)
         poses = _core.transform_poses(poses_camera, T)
-        raw["frame"], raw["T_frame_camera"] = "robot", T
         raw["poses"] = _readonly(poses)
         raw["normals"] = _readonly(raw["normals_camera"] @ T[:3, :3].T)
         raw["positions"] = _readonly(np.ascontiguousarray(poses[:, :3, 3]))
+    return _stroke_plan(raw, frame, T, start_px, end_px, press_depth_m, step_m, (), 0.0)
+
+
+def _stroke_plan(
+    raw: dict[str, Any],
+    frame: str,
+    T_frame_camera: NDArray[np.float64],
+    start_px: tuple[float, float],
+    end_px: tuple[float, float],
+    press_depth_m: float,
+    step_m: float,
+    via_px: tuple[tuple[float, float], ...],
+    pad_radius_m: float,
+) -> StrokePlan:
+    """The plan whose fields are the core's dict ``raw`` (its other fields under their names,
+    arrays read-only) and the ones Python knows, set here: without the frozen dataclass's
+    per-field ``object.__setattr__`` (it validates nothing)."""
+    raw["frame"] = frame
+    raw["T_frame_camera"] = T_frame_camera
     raw["start_px"] = start_px
     raw["end_px"] = end_px
     raw["press_depth_m"] = press_depth_m
     raw["step_m"] = step_m
-    raw["via_px"] = ()
-    raw["arc_m"] = None
-    raw["pad_radius_m"] = 0.0
+    raw["via_px"] = via_px
+    raw["pad_radius_m"] = pad_radius_m
     plan = object.__new__(StrokePlan)
     object.__setattr__(plan, "__dict__", raw)
     return plan
@@ -468,15 +486,4 @@ def _plan_surface(
         robot_capsules=capsules,
         transform=transform,
     )
-    # The core's dict holds the plan's other fields under their names, arrays read-only.
-    raw["frame"] = frame
-    raw["start_px"] = start_px
-    raw["end_px"] = end_px
-    raw["press_depth_m"] = press
-    raw["step_m"] = step
-    raw["T_frame_camera"] = T
-    raw["via_px"] = via_px
-    raw["pad_radius_m"] = pad
-    plan = object.__new__(StrokePlan)
-    object.__setattr__(plan, "__dict__", raw)
-    return plan
+    return _stroke_plan(raw, frame, T, start_px, end_px, press, step, via_px, pad)
