@@ -378,3 +378,21 @@ def test_demo_on_a_slouched_sample(tmp_path: Path) -> None:
     doc = json.loads((out / "report.json").read_text())
     assert doc["body"]["phenotype"]["posture"] == "slouched"
     assert doc["cubic"]["strokes"] == 1 and doc["cubic"]["theta_error_max_deg"] < 10.0
+
+
+@pytest.mark.slow
+def test_a_sharply_bent_back_gets_its_return_path(tmp_path: Path) -> None:
+    """The extreme thin, tall, slouched man: his hover path turns so fast over the upper back
+    that the thinned return path needed a wrist step past the IK bound and the session was
+    refused before it moved; the whole hover path takes the arm back."""
+    import importlib.util
+
+    if importlib.util.find_spec("anny") is None:
+        pytest.skip("needs ANNY's data: pip install --no-deps anny")
+    spec = "anny:gender=1,age=0.667,muscle=0,weight=0,height=1,proportions=0,posture=slouched"
+    out = tmp_path / "demo"
+    argv = ["demo", "--body", spec, "--method", "surface", "--strokes", "2", "--speed", "medium"]
+    assert main([*argv, "--out", str(out)]) == 0
+    doc = json.loads((out / "report.json").read_text())
+    assert doc["surface"]["strokes"] == 2
+    assert doc["surface"]["theta_error_mean_deg"] < 1.0

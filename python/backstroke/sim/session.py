@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError
+from ..errors import InputError, SafetyError
 from ..force_loop import ForceFault
 from ..plan import METHODS, StrokePlan, plan_stroke
 from ..still import DEFAULT_MAX_MOTION_M, DEFAULT_PLAN_FRAMES, PlanDepth
@@ -355,7 +355,13 @@ def run_session(
         if not np.allclose(back_path[-1], hover[0])
         else back_path
     )
-    ret = planner.segment(back_path, lift.q_rad[-1], cfg.travel_speed_mps, 0.2, "return")
+    try:
+        ret = planner.segment(back_path, lift.q_rad[-1], cfg.travel_speed_mps, 0.2, "return")
+    except SafetyError:
+        # Where the hover path turns fast (a sharply bent back: the pad's normal swings), the
+        # thinned path's corners need a wrist step beyond the IK bound or an acceleration
+        # beyond the limits; the whole hover path, slower if the limits say so, does not.
+        ret = planner.segment(hover[::-1], lift.q_rad[-1], cfg.travel_speed_mps, 0.2, "return")
     ret = snap_end(ret, q_hover)
     retreat = planner.segment(
         interpolate_poses(hover[-1], T_home), lift.q_rad[-1], cfg.travel_speed_mps, 0.2, "retreat"
