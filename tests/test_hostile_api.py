@@ -180,3 +180,24 @@ def test_huge_values_print_short() -> None:
         _body().check_clearance([Capsule(0, (0, 0, 0), (0, 0, 0.1), 0.05)], _poses(), 1e300)
     assert "1e300" in str(e2.value) or "1e+300" in str(e2.value)
     assert len(str(e2.value)) < 200, str(e2.value)
+
+
+def test_transforms_in_millimetres_are_refused_naming_the_units() -> None:
+    """A camera 300 mm to the side given as 300 (metres) used to be taken as is: the plan then
+    lay 300 m away. A tool of 150 mm given as 150 likewise."""
+    import backstroke
+
+    sample = backstroke.load_sample()
+    T = sample.T_robot_camera.copy()
+    T[:3, 3] *= 1000.0
+    with pytest.raises(InputError, match=r"T_robot_camera: its translation is .* m long.*millim"):
+        backstroke.plan_stroke(
+            sample.depth, sample.intrinsics, sample.start_px, sample.end_px, T_robot_camera=T
+        )
+    far = np.eye(4)
+    far[:3, 3] = [0.0, 0.0, 9.0]  # 9 m: far, but still metres
+    assert check_rigid("T_robot_camera", far, 10.0)[2, 3] == 9.0
+    tool = np.eye(4)
+    tool[2, 3] = 150.0
+    with pytest.raises(InputError, match=r"tcp \(T_flange_tcp\): its translation is 150 m"):
+        UR3e(tcp=tool)

@@ -179,3 +179,14 @@ def test_study_files_are_marked_and_newer_or_foreign_ones_left_untouched(tmp_pat
     StudyStorage(legacy).close()
     with sqlite3.connect(legacy) as con:
         assert con.execute("PRAGMA application_id").fetchone()[0] == APPLICATION_ID
+
+
+def test_extrinsics_in_millimetres_are_one_line(
+    cam: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    T = np.eye(4)
+    T[:3, 3] = [300.0, -200.0, 500.0]
+    save = tmp_path / "mm.json"
+    backstroke.save_transform(save, T)
+    argv = [*_plan(cam, cam / "depth.npy"), "--extrinsics", str(save)]
+    _refused(capsys, argv, "616.4 m long, more than the 10 m")

@@ -14,11 +14,27 @@ from ._arrays import float64_array
 from ._jsonfile import read_json
 from .errors import InputError
 
-__all__ = ["check_rigid", "load_transform", "save_transform"]
+__all__ = [
+    "MAX_CAMERA_DISTANCE_M",
+    "MAX_TCP_OFFSET_M",
+    "check_offset",
+    "check_rigid",
+    "load_transform",
+    "save_transform",
+]
 
 
-def check_rigid(name: str, T: object) -> NDArray[np.float64]:
-    """``T`` as a float64 (4, 4) array, after checking it is a proper rigid transform."""
+#: The farthest a camera can plausibly be from the robot's base (m): a D435 reads to 10 m, so a
+#: camera farther away sees nothing a UR3e reaches. A translation beyond it is taken for
+#: millimetres and refused.
+MAX_CAMERA_DISTANCE_M = 10.0
+#: The longest plausible tool, flange to TCP (m); a longer one is taken for millimetres.
+MAX_TCP_OFFSET_M = 1.0
+
+
+def check_rigid(name: str, T: object, max_offset_m: float | None = None) -> NDArray[np.float64]:
+    """``T`` as a float64 (4, 4) array, after checking it is a proper rigid transform whose
+    translation (m) is at most ``max_offset_m`` long when that is given."""
     arr = float64_array(T, f"{name} must be a 4x4 matrix of numbers").copy()
     if arr.shape != (4, 4):
         raise InputError(f"{name} must be a 4x4 matrix, got shape {arr.shape}")
@@ -26,12 +42,27 @@ def check_rigid(name: str, T: object) -> NDArray[np.float64]:
         _core.check_rigid(arr)
     except InputError as e:
         raise InputError(f"{name}: {e}") from None
+    if max_offset_m is not None:
+        check_offset(name, arr, max_offset_m)
     return arr
 
 
-def load_transform(path: str | Path, name: str = "T_robot_camera") -> NDArray[np.float64]:
+def check_offset(name: str, T: NDArray[np.float64], max_offset_m: float) -> None:
+    """Refuses a (4, 4) transform whose translation is longer than ``max_offset_m`` (m), as
+    given in millimetres."""
+    offset_m = float(np.linalg.norm(T[:3, 3]))
+    if not offset_m <= max_offset_m:
+        raise InputError(
+            f"{name}: its translation is {offset_m:.4g} m long, more than the {max_offset_m:g} m "
+            "that is plausible here (translations are in metres: was it given in millimetres?)"
+        )
+
+
+def load_transform(
+    path: str | Path, name: str = "T_robot_camera", max_offset_m: float | None = None
+) -> NDArray[np.float64]:
     """Reads a 4×4 transform from JSON: a bare 4×4 list, or an object holding it under
-    ``name`` (or ``"matrix"``), row-major, metres."""
+    ``name`` (or ``"matrix"``), row-major, metres (translation at most ``max_offset_m``)."""
     p = Path(path)
     data: Any = read_json(p, "transform file")
     if isinstance(data, dict):
@@ -44,7 +75,7 @@ def load_transform(path: str | Path, name: str = "T_robot_camera") -> NDArray[np
                 f"transform file {str(p)!r}: expected a 4x4 list or an object with key "
                 f"{name!r} or 'matrix', got keys {sorted(data)}"
             )
-    return check_rigid(f"{name} in {str(p)!r}", data)
+    return check_rigid(f"{name} in {str(p)!r}", data, max_offset_m)
 
 
 def save_transform(

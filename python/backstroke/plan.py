@@ -24,7 +24,7 @@ from .camera import (
     check_intrinsics,
 )
 from .errors import InputError
-from .frames import check_rigid
+from .frames import MAX_CAMERA_DISTANCE_M, check_offset, check_rigid
 from .scene import SelfFilter
 from .stroke_plan import StrokePlan
 
@@ -291,7 +291,11 @@ def plan_stroke(
         max_extrapolation_m=number("max_extrapolation_m", max_extrapolation_m),
         robot_capsules=capsules,
     )
-    T = None if T_robot_camera is None else check_rigid("T_robot_camera", T_robot_camera)
+    T = (
+        None
+        if T_robot_camera is None
+        else check_rigid("T_robot_camera", T_robot_camera, MAX_CAMERA_DISTANCE_M)
+    )
     return _profile_plan(raw, lateral, start_px, end_px, press, step, T)
 
 
@@ -460,6 +464,8 @@ def _plan_surface(
         )
         if T.shape != (4, 4):
             raise InputError(f"T_robot_camera must be a 4x4 matrix, got shape {T.shape}")
+        if np.isfinite(T).all():
+            check_offset("T_robot_camera", T, MAX_CAMERA_DISTANCE_M)
         transform = T
     raw = _core.plan_surface_stroke(
         arr,

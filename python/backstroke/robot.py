@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _core
 from ._arrays import float64_array
 from .errors import InputError, KinematicsError
-from .frames import check_rigid
+from .frames import MAX_TCP_OFFSET_M, check_rigid
 
 __all__ = ["DEFAULT_MAX_STEP_RAD", "STROKE_SEED_RAD", "UR3E_URDF", "UR3e", "UrArm"]
 
@@ -218,7 +218,7 @@ class UrArm:
 
     @classmethod
     def _build(cls, path: Path, chain: _Chain, tcp: ArrayLike | None) -> UrArm:
-        T = np.eye(4) if tcp is None else check_rigid("tcp (T_flange_tcp)", tcp)
+        T = np.eye(4) if tcp is None else check_rigid("tcp (T_flange_tcp)", tcp, MAX_TCP_OFFSET_M)
         kin = _core.UrKinematics(
             list(chain.names),
             chain.origins,

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from . import _core
 from ._arrays import float64_array, real_number, short
 from .errors import InputError
-from .frames import check_rigid
+from .frames import MAX_CAMERA_DISTANCE_M, check_rigid
 
 __all__ = [
     "Body",
@@ -304,7 +304,7 @@ class SelfFilter:
         poses = _poses("link_poses", self.link_poses, 3).copy()
         poses.flags.writeable = False
         object.__setattr__(self, "link_poses", poses)
-        T = check_rigid("T_robot_camera", self.T_robot_camera)
+        T = check_rigid("T_robot_camera", self.T_robot_camera, MAX_CAMERA_DISTANCE_M)
         T.flags.writeable = False
         object.__setattr__(self, "T_robot_camera", T)
         m = real_number("margin_m", self.margin_m)

@@ -11,7 +11,7 @@ from typing import Any
 from ..camera import Intrinsics, load_intrinsics
 from ..depth_io import load_depth
 from ..errors import InputError
-from ..frames import load_transform
+from ..frames import MAX_CAMERA_DISTANCE_M, MAX_TCP_OFFSET_M, load_transform
 from ..plan import (
     DEFAULT_EDGE_MARGIN_M,
     DEFAULT_MAX_NOISE_M,
@@ -272,7 +272,7 @@ def _recording_frames(path: str, first: int, last: int, post: Any) -> list[Any]:
 def _extrinsics(args: argparse.Namespace) -> Any:
     """T_robot_camera: --extrinsics, else the sample's with --sample --ik, else None."""
     if args.extrinsics:
-        return load_transform(args.extrinsics)
+        return load_transform(args.extrinsics, max_offset_m=MAX_CAMERA_DISTANCE_M)
     if args.sample and args.ik:
         from ..sample import load_sample
 
@@ -325,7 +325,11 @@ def make_arm(args: argparse.Namespace) -> UrArm | None:
         raise InputError(
             "--ik needs --extrinsics T_robot_camera.json: the joints solve robot-frame poses"
         )
-    tcp = load_transform(args.tcp, name="T_flange_tcp") if args.tcp else None
+    tcp = (
+        load_transform(args.tcp, name="T_flange_tcp", max_offset_m=MAX_TCP_OFFSET_M)
+        if args.tcp
+        else None
+    )
     if tcp is None and args.sample:
         from ..sample import load_sample
 

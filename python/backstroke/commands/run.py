@@ -101,11 +101,11 @@ def _speed(text: str) -> float:
 
 def _tcp(args: argparse.Namespace, plan: JointPlan) -> np.ndarray | None:
     """T_flange_tcp from --tcp or the plan; both given must agree."""
-    from ..frames import load_transform
+    from ..frames import MAX_TCP_OFFSET_M, load_transform
 
     if args.tcp is None:
         return plan.T_flange_tcp
-    tcp = load_transform(args.tcp, name="T_flange_tcp")
+    tcp = load_transform(args.tcp, name="T_flange_tcp", max_offset_m=MAX_TCP_OFFSET_M)
     if plan.T_flange_tcp is not None and not np.allclose(tcp, plan.T_flange_tcp, atol=1e-9):
         raise InputError(
             f"--tcp {args.tcp!r} is not the T_flange_tcp the plan {args.plan!r} was solved for; "

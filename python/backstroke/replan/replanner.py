@@ -17,7 +17,7 @@ from .. import _core
 from ..arm_shapes import ArmShapes
 from ..camera import DEFAULT_MAX_DEPTH_M, DEFAULT_MIN_DEPTH_M, Intrinsics, as_depth_array
 from ..errors import BackstrokeError, FitError, InputError
-from ..frames import check_rigid
+from ..frames import MAX_CAMERA_DISTANCE_M, check_rigid
 from ..plan import StrokePlan, plan_stroke
 from ..robot import UrArm
 from ..scene import SelfFilter
@@ -124,7 +124,7 @@ class Replanner(_PathMixin):
         if arm_shapes is not None and not isinstance(arm_shapes, ArmShapes):
             raise InputError(f"arm_shapes must be an ArmShapes, got {type(arm_shapes).__name__}")
         self.intrinsics = intrinsics
-        self.T_robot_camera = check_rigid("T_robot_camera", T_robot_camera)
+        self.T_robot_camera = check_rigid("T_robot_camera", T_robot_camera, MAX_CAMERA_DISTANCE_M)
         self.robot = robot
         self.config = config or ReplanConfig()
         self.start_px = _pixel("start_px", start_px)

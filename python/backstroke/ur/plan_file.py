@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InputError
-from ..frames import check_rigid
+from ..frames import MAX_TCP_OFFSET_M, check_rigid
 from ..robot import UrArm
 
 __all__ = ["FK_TOLERANCE_M", "FK_TOLERANCE_RAD", "JointPlan", "load_joint_plan"]
@@ -151,7 +151,11 @@ def load_joint_plan(path: str) -> JointPlan:
             poses = _numbers("poses", doc["poses"], (n, 4, 4))
         tcp = None
         if "T_flange_tcp" in doc:
-            tcp = check_rigid("T_flange_tcp", _numbers("T_flange_tcp", doc["T_flange_tcp"], (4, 4)))
+            tcp = check_rigid(
+                "T_flange_tcp",
+                _numbers("T_flange_tcp", doc["T_flange_tcp"], (4, 4)),
+                MAX_TCP_OFFSET_M,
+            )
     except InputError as e:
         raise InputError(f"plan {path!r}: {e}") from None
     if n < 2:
