@@ -255,5 +255,6 @@ def time_parametrise(
             break
     raise SafetyError(
         f"{label or 'segment'}: the UR3e's joint limits allow under {min_speed_fraction:.0%} "
-        f"of the requested speed {speed:g}; refusing (the path likely passes near a singularity)"
+        f"of the requested {speed:g} m/s along the path; refusing (the path likely passes near a "
+        "singularity)"
     )
