@@ -190,3 +190,19 @@ def test_extrinsics_in_millimetres_are_one_line(
     backstroke.save_transform(save, T)
     argv = [*_plan(cam, cam / "depth.npy"), "--extrinsics", str(save)]
     _refused(capsys, argv, "616.4 m long, more than the 10 m")
+
+
+def test_a_trajectory_slower_than_1mm_s_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    # 0.1 mm/s wrote 1.33 million points (a 707 MB JSON) in 81 s
+    argv = ["plan", "--sample", "--ik", "--trajectory", "t.json", "--speed", "0.0001"]
+    _refused(capsys, argv, "--speed 0.0001 m/s is outside [0.001, 0.25] m/s")
+
+
+def test_python_dash_m_runs_the_command() -> None:
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-m", "backstroke", "--version"], capture_output=True, text=True
+    )
+    assert out.returncode == 0 and out.stdout.startswith("backstroke "), out

@@ -294,3 +294,31 @@ def test_a_path_hugging_the_backs_edge_is_refused_naming_the_side(
     args += ["--start", f"{u},{v0}", "--end", f"{u},{v1}"]
     _refused(capsys, args, "the pad would overhang the back's edge")
     assert main([*args, "--edge-mm", "0", "--out", str(tmp_path / "plan.json")]) == 0
+
+
+@pytest.mark.parametrize("method", ["surface", "cubic"])
+def test_intrinsics_and_units_a_user_could_mistype(depth, method) -> None:  # type: ignore[no-untyped-def]
+    """Three inputs the outsiders found: a focal length not in pixels made the surface's band
+    ±70,000 px wide and the process died asking for 400 GB; 1 cm depth units (a RealSense can
+    be set so) were refused for a wrong reason or planned 8° off; a path on the wall behind
+    the person was called noisy without saying where it lay."""
+    start, end = _px(0.03, -0.12), _px(0.03, 0.12)
+    huge = backstroke.Intrinsics(K.width, K.height, 1e6, 1e6, K.ppx, K.ppy)
+    if method == "surface":
+        with pytest.raises(InputError, match=r"band_m of 0.04 m is \d+ px .* fx/fy are in pixels"):
+            plan_stroke(depth, huge, start, end, method=method)
+    metres = np.asarray(depth, dtype=np.float64) * K.depth_scale
+    coarse = backstroke.Intrinsics(K.width, K.height, K.fx, K.fy, K.ppx, K.ppy, depth_scale=0.01)
+    with pytest.raises(InputError, match=r"depth_scale = 0.01 is invalid: .*coarser than 2.5 mm"):
+        plan_stroke(np.round(metres / 0.01).astype(np.uint16), coarse, start, end, method=method)
+    fine = backstroke.Intrinsics(K.width, K.height, K.fx, K.fy, K.ppx, K.ppy, depth_scale=0.0025)
+    plan = plan_stroke(np.round(metres / 0.0025).astype(np.uint16), fine, start, end, method=method)
+    assert len(plan) > 200
+
+
+def test_a_path_on_the_wall_is_refused_naming_its_depth() -> None:
+    sample = backstroke.load_sample()
+    with pytest.raises(
+        backstroke.FitError, match=r"median depth 1\.\d\d m — is the path on the back"
+    ):
+        plan_stroke(sample.depth, sample.intrinsics, (600.0, 111.0), (600.0, 315.0))

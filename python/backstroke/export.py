@@ -52,8 +52,13 @@ FORMATS = {".yaml": "yaml", ".yml": "yaml", ".json": "json", ".csv": "csv"}
 _NS_PER_S = 1_000_000_000
 
 
+#: The slowest stroke speed accepted (m/s): 1 mm/s, a 35 cm stroke in six minutes.
+MIN_SPEED_MPS = 0.001
+
+
 def parse_speed_mps(text: str) -> float:
-    """``slow`` (0.028 m/s), ``medium`` (0.085 m/s) or a TCP speed in m/s in (0, 0.25]."""
+    """``slow`` (0.028 m/s), ``medium`` (0.085 m/s) or a TCP speed in m/s in
+    [:data:`MIN_SPEED_MPS`, 0.25]."""
     from .sim.timing import SPEEDS_MPS
 
     if text in SPEEDS_MPS:
@@ -62,8 +67,11 @@ def parse_speed_mps(text: str) -> float:
         value = float(text)
     except ValueError:
         raise InputError(f"--speed must be slow, medium or a speed in m/s, got {text!r}") from None
-    if not (math.isfinite(value) and 0 < value <= 0.25):
-        raise InputError(f"--speed {text} m/s is outside (0, 0.25] m/s")
+    if not (math.isfinite(value) and MIN_SPEED_MPS <= value <= 0.25):
+        raise InputError(
+            f"--speed {text} m/s is outside [{MIN_SPEED_MPS:g}, 0.25] m/s (a slower stroke is "
+            "a hold; at 500 Hz its trajectory would run to millions of points)"
+        )
     return value
 
 

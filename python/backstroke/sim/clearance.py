@@ -106,7 +106,7 @@ def check_clearance(
                 )
                 moving = f", with {bulge * 1000:.0f} mm off for the skin's motion ({how})"
             raise SafetyError(
-                f"{traj.label}: the arm's {name} would come {dist * 1000:.0f} mm "
+                f"{traj.label}: the arm's {name} would come {dist * 1000:.1f} mm "
                 f"from {what} (clearance {clearance_m * 1000:.0f} mm{moving}) "
                 f"at t = {idx[k] * traj.dt_s:.2f} s into the segment; refusing"
             )

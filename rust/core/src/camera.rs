@@ -160,6 +160,13 @@ impl DepthRange {
     }
 }
 
+/// The coarsest raw depth unit a plan accepts (metres per unit). A RealSense can be set to
+/// 1 cm units; on the back's gentle slopes those read as terraces several centimetres wide.
+/// Measured on the analytic back (one frame, 30 cm beside the spine): 1, 2, 3 mm units give
+/// the surface plan 0.34°, 0.41°, 0.50° mean; 5 mm 0.60° / 2.07° max, and 3.58° max on the
+/// noise-free frame.
+pub const MAX_DEPTH_UNIT_M: f64 = 0.0025;
+
 /// A depth frame in either of the two encodings a RealSense pipeline produces.
 #[derive(Debug, Clone, Copy)]
 pub enum DepthView<'a> {
@@ -184,10 +191,21 @@ impl DepthView<'_> {
         [s[0], s[1]]
     }
 
-    /// Checks the scale and (for metres) that no value is ±inf.
+    /// Checks the scale (positive, at most [`MAX_DEPTH_UNIT_M`]) and, for metres, that no
+    /// value is ±inf: what a planner needs of a frame.
     pub fn validate(&self) -> Result<()> {
         match self {
-            DepthView::Raw { depth_scale, .. } => positive("depth_scale", *depth_scale).map(|_| ()),
+            DepthView::Raw { depth_scale, .. } => {
+                let unit = positive("depth_scale", *depth_scale)?;
+                if unit > MAX_DEPTH_UNIT_M {
+                    return Err(Error::InvalidParameter {
+                        name: "depth_scale",
+                        value: unit,
+                        reason: "a depth unit coarser than 2.5 mm steps a smooth back into terraces the fit would follow (1 cm units turned the shipped sample's normals 8° on average, 19° at worst); set the camera's depth units to 1 mm or finer (a D435 reports 0.001)",
+                    });
+                }
+                Ok(())
+            }
             DepthView::Metres(d) => {
                 for ((row, col), &z) in d.indexed_iter() {
                     if z.is_infinite() {

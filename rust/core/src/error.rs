@@ -127,6 +127,24 @@ pub enum Error {
         /// The most accepted.
         max: usize,
     },
+    /// The band or margin around the path, in pixels at the path's depth, would reach past
+    /// the whole image: the intrinsics' focal length is not in pixels, or the depth's unit is
+    /// off (a lattice that size once asked for hundreds of gigabytes).
+    #[error("the surface's {what} of {length_m} m is {length_px:.0} px at the path's depth ({depth_m:.3} m, fx/fy {focal_px:.0} px), more than the image's {diagonal_px:.0} px diagonal — check that the intrinsics' fx/fy are in pixels and the depth's unit")]
+    BandBeyondImage {
+        /// `band_m` (half-width across the path) or `margin_m` (beyond each end).
+        what: &'static str,
+        /// Its length on the back (metres).
+        length_m: f64,
+        /// That length in pixels at the path's median depth.
+        length_px: f64,
+        /// The path's median depth (metres).
+        depth_m: f64,
+        /// Mean of fx and fy (pixels).
+        focal_px: f64,
+        /// The image's diagonal (pixels).
+        diagonal_px: f64,
+    },
     /// The path's viewing rays leave the fitted surface (the path runs off the back).
     #[error("the path leaves the fitted back at {arc_m:.4} m along it: the viewing ray of pixel ({u:.1}, {v:.1}) does not meet the surface; keep the path on the back")]
     OffSurface {
@@ -210,12 +228,14 @@ pub enum Error {
         towards: &'static str,
     },
     /// The depth around the path is far noisier than a depth camera's stereo noise.
-    #[error("the depth around the path is too noisy to trust the back's shape: the surface fit's residual scale is {:.1} mm (at most {:.1} mm; one D435 frame reads about 1 mm at 0.55 m) — check the camera's view (sunlight, distance, exposure) or average frames", scale_m * 1e3, max_noise_m * 1e3)]
+    #[error("the depth around the path is too noisy to trust the back's shape: the surface fit's residual scale is {:.1} mm (at most {:.1} mm; one D435 frame reads about 1 mm at 0.55 m), the path's median depth {depth_m:.2} m — is the path on the back, not on what lies behind it? Else check the camera's view (sunlight, distance, exposure) or average frames", scale_m * 1e3, max_noise_m * 1e3)]
     TooNoisy {
         /// The fit's residual scale (MAD, metres).
         scale_m: f64,
         /// The largest accepted (metres).
         max_noise_m: f64,
+        /// The median depth along the path (metres).
+        depth_m: f64,
     },
     /// A run of the stroke without depth data is longer than allowed.
     #[error("the profile has a {gap_m:.4} m stretch without depth data (allowed: {max_gap_m:.4} m); the fit would guess the back there")]
@@ -385,6 +405,7 @@ impl Error {
             | Error::ClosedPath { .. }
             | Error::SharpTurn { .. }
             | Error::SurfaceTooLarge { .. }
+            | Error::BandBeyondImage { .. }
             | Error::RobotModel { .. }
             | Error::BodyMesh { .. }
             | Error::ArmShape { .. }

@@ -492,6 +492,46 @@ mod tests {
     }
 
     #[test]
+    fn a_focal_length_not_in_pixels_is_refused_before_the_band_is_allocated() {
+        // fx = 1e6 px made a band of ±70,000 px: a 400 GB lattice, and the process aborted.
+        let k = intr();
+        let d = sphere(&k, 0.3, 0.9);
+        let huge = Intrinsics::new(424, 240, 1e6, 1e6, 211.5, 119.5).unwrap();
+        let view = DepthView::Metres(d.view());
+        let pixels = [[211.5, 60.0], [211.5, 180.0]];
+        let e = plan_surface_stroke(&view, &huge, &pixels, &SurfacePlanConfig::default(), None)
+            .unwrap_err();
+        assert!(
+            matches!(e, Error::BandBeyondImage { what: "band_m", .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("fx/fy"), "{e}");
+    }
+
+    #[test]
+    fn a_coarse_depth_unit_is_refused() {
+        let k = intr();
+        let metres = sphere(&k, 0.3, 0.9);
+        let pixels = [[211.5, 80.0], [211.5, 160.0]];
+        let cfg = SurfacePlanConfig::default();
+        for (unit, ok) in [(0.001, true), (0.0025, true), (0.01, false)] {
+            let raw = metres.mapv(|z| (z as f64 / unit).round() as u16);
+            let view = DepthView::Raw {
+                data: raw.view(),
+                depth_scale: unit,
+            };
+            let got = plan_surface_stroke(&view, &k, &pixels, &cfg, None);
+            match got {
+                Ok(_) => assert!(ok, "{unit} m units planned"),
+                Err(e) => {
+                    assert!(!ok, "{unit} m units: {e}");
+                    assert!(e.to_string().contains("coarser than 2.5 mm"), "{e}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn a_path_off_the_back_is_refused() {
         let k = intr();
         let d = sphere(&k, 0.12, 0.7);

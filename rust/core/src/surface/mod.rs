@@ -338,6 +338,22 @@ impl Surface {
         }
         let z_ref = crate::profile::median(&mut zs).expect("non-empty");
         let px_per_m = f / z_ref;
+        // Lattice points beyond the image are holes: a band or margin longer than the image's
+        // diagonal says the focal length or the depth's unit is wrong, and would only allocate.
+        let diagonal_px = (intrinsics.width as f64).hypot(intrinsics.height as f64);
+        for (what, length_m) in [("band_m", config.band_m), ("margin_m", config.margin_m)] {
+            let length_px = length_m * px_per_m;
+            if !(length_px <= diagonal_px) {
+                return Err(Error::BandBeyondImage {
+                    what,
+                    length_m,
+                    length_px,
+                    depth_m: z_ref,
+                    focal_px: f,
+                    diagonal_px,
+                });
+            }
+        }
         let (curve, l0, l1) = ImageCurve::through(pixels, config.margin_m * px_per_m);
         let stride = config.stride_px;
         let ni = (curve.length_px() / stride).floor() as usize + 1;
@@ -529,6 +545,7 @@ impl Surface {
             return Err(Error::TooNoisy {
                 scale_m: scale,
                 max_noise_m: config.max_noise_m,
+                depth_m: z_ref,
             });
         }
         let (ss, sw, n_inliers) = robust.weighted_squares(&field, &weight, buf);
