@@ -343,7 +343,7 @@ impl Surface {
         let diagonal_px = (intrinsics.width as f64).hypot(intrinsics.height as f64);
         for (what, length_m) in [("band_m", config.band_m), ("margin_m", config.margin_m)] {
             let length_px = length_m * px_per_m;
-            if !(length_px <= diagonal_px) {
+            if length_px > diagonal_px {
                 return Err(Error::BandBeyondImage {
                     what,
                     length_m,
