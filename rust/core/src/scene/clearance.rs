@@ -124,7 +124,7 @@ impl Body {
     }
 
     /// Signed distance of a point to the body's surface (m): negative inside. The point must
-    /// be finite and within [`MAX_COORDINATE_M`](crate::error::MAX_COORDINATE_M) of the base
+    /// be finite and within [`MAX_COORDINATE_M`] of the base
     /// (`index` names it in the error).
     pub fn signed_distance(&self, index: usize, p: &Point3<f64>) -> Result<f64> {
         coordinates("points", index, None, p.coords.as_slice())?;
