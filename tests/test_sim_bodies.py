@@ -396,3 +396,15 @@ def test_a_sharply_bent_back_gets_its_return_path(tmp_path: Path) -> None:
     doc = json.loads((out / "report.json").read_text())
     assert doc["surface"]["strokes"] == 2
     assert doc["surface"]["theta_error_mean_deg"] < 1.0
+
+
+@pytest.mark.slow
+def test_a_lift_that_hides_the_back_does_not_end_the_session(tmp_path: Path) -> None:
+    """On this slouched sample the lifting arm hides the back from the camera: the replanner
+    went stale and the session stopped after one stroke. The lift now goes on as last aimed
+    and the next descent looks afresh."""
+    out = tmp_path / "demo"
+    argv = ["demo", "--body", "sample:male_old_heavy_slouched", "--breathing", "--replan"]
+    assert main([*argv, "--strokes", "2", "--speed", "medium", "--out", str(out)]) == 0
+    doc = json.loads((out / "report.json").read_text())
+    assert doc["replan"]["strokes"] == 2 and not doc["replan"]["stopped"], doc["replan"]

@@ -484,7 +484,13 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
             next_frame_t += frame_dt
             t_now = float(data.time)
             res = look(t_now)
-            if res.stop:
+            if res.stop and seg.label == "lift":
+                # The pad is leaving the body (the lifting arm can hide the back from the
+                # camera): the lift goes on as last aimed, unfollowed, and the next descent
+                # looks afresh — it stops the session if the back is still not seen.
+                seg.why.append(f"the lift stopped following the body: {res.reason}")
+                next_frame_t = math.inf
+            elif res.stop:
                 stopped, reason = True, f"replanning stopped the {seg.label}: {res.reason}"
                 if sup is not None:
                     sup.stop()
