@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from ..errors import SafetyError
+from ..errors import BackstrokeError, SafetyError
 from .controller import JointController
 from .kinematics import ArmKinematics
 from .scene import Scene
@@ -83,12 +83,14 @@ class SegmentPlanner:
         label: str,
         p: F64 | None = None,
     ) -> JointTrajectory:
-        q = self.kin.ik_path(tcp_poses @ self.T_tcp_flange, seed_q)
+        flange = tcp_poses @ self.T_tcp_flange
+        q = self.kin.ik_path(flange, seed_q)
         jump = float(np.max(np.abs(q[0] - seed_q)))
         if jump > 1e-3:
             raise SafetyError(
                 f"{label}: the joint path starts {jump:.3f} rad away from where the "
-                "arm is (an IK branch change); refusing"
+                f"arm is (an IK branch change){self._why_not_this_branch(tcp_poses, seed_q)}; "
+                "refusing"
             )
         q[0] = seed_q
         if p is None:
@@ -102,6 +104,33 @@ class SegmentPlanner:
             limits=self.cfg.limits,
             label=label,
         )
+
+    def _why_not_this_branch(self, tcp_poses: F64, seed_q: F64) -> str:
+        """Where the branch the arm is on stops following ``tcp_poses`` (N, 4, 4), said for a
+        refusal: the pose and the joint that would turn past the IK step bound there."""
+        from ..robot import DEFAULT_MAX_STEP_RAD
+
+        arm = self.kin.arm
+        q = np.asarray(seed_q, dtype=np.float64)
+        along_m = np.concatenate(
+            [[0.0], np.cumsum(np.linalg.norm(np.diff(tcp_poses[:, :3, 3], axis=0), axis=1))]
+        )
+        for i, T in enumerate(tcp_poses @ self.T_tcp_flange):
+            try:
+                nxt = np.asarray(arm.ik_nearest(T, q), dtype=np.float64)
+            except BackstrokeError as e:
+                return f": on the arm's branch, {along_m[i] * 1000:.0f} mm along the path, {e}"
+            step = np.abs(nxt - q)
+            j = int(np.argmax(step))
+            if step[j] > DEFAULT_MAX_STEP_RAD:
+                return (
+                    f": on the arm's branch, {along_m[i] * 1000:.0f} mm along the "
+                    f"{along_m[-1] * 1000:.0f} mm path, {arm.joint_names[j]} would turn "
+                    f"{step[j]:.2f} rad at once (a singularity or a joint limit on the way) — "
+                    "other stroke pixels or another home pose may avoid it"
+                )
+            q = nxt
+        return ""
 
 
 def snap_end(traj: JointTrajectory, q_end: F64) -> JointTrajectory:
