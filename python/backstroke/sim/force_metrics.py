@@ -118,9 +118,15 @@ def _dropouts(t_s: F64, force_n: F64) -> NDArray[np.bool_]:
 def force_metrics(result: SessionResult, setpoint_n: float) -> ForceMetrics:
     """Force error of a session's strokes against ``setpoint_n`` (see the module doc)."""
     idx = force_samples(result)
-    if idx.size == 0:
-        raise InputError("the strokes never touched the back; no force to measure")
     log = result.log
+    if idx.size == 0:
+        touched = bool(np.any(log.force_n[log.stroke >= 0] > TOUCH_N))
+        raise InputError(
+            f"the strokes touched the back for less than the {FORCE_SETTLE_S:g} s the force "
+            "takes to settle; no force to measure"
+            if touched
+            else "the strokes never touched the back; no force to measure"
+        )
     wide = np.unique(np.clip(np.concatenate([idx + d for d in range(-2, 3)]), 0, len(log.t_s) - 1))
     f_wide = np.zeros(len(log.t_s))
     f_wide[wide] = pressing_force_n(result, wide)
