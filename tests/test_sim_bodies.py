@@ -408,3 +408,14 @@ def test_a_lift_that_hides_the_back_does_not_end_the_session(tmp_path: Path) -> 
     assert main([*argv, "--strokes", "2", "--speed", "medium", "--out", str(out)]) == 0
     doc = json.loads((out / "report.json").read_text())
     assert doc["replan"]["strokes"] == 2 and not doc["replan"]["stopped"], doc["replan"]
+
+
+@pytest.mark.slow
+def test_a_home_is_derived_when_the_fixed_one_hides_the_stroke(tmp_path: Path) -> None:
+    """Turned 10°, this sample's stroke lay behind the arm at the fixed home ("the camera
+    cannot see the stroke: upper_arm_link is in the way"); the home is now derived for it."""
+    out = tmp_path / "demo"
+    argv = ["demo", "--body", "sample:female_middle_heavy_seated", "--body-yaw-deg", "-10"]
+    assert main([*argv, "--strokes", "1", "--speed", "medium", "--out", str(out)]) == 0
+    doc = json.loads((out / "report.json").read_text())
+    assert doc["surface"]["strokes"] == 1 and doc["surface"]["theta_error_max_deg"] < 2.0

@@ -2,9 +2,11 @@
 
 The demo's fixed home (:data:`backstroke.sim.session.HOME_Q_RAD`) suits the mannequin and the
 seated and upright samples. On a slouched back (its normal points 30–40° up) the straight
-approach from it to the stroke needs an IK branch change, which the session refuses. Then the
-home is derived from the stroke instead: the IK solutions of the hovering start pose (the
-stroke's first pose lifted ``lift_m`` off the back) give the candidate branches; on each, the
+approach from it to the stroke needs an IK branch change, which the session refuses; for a
+stroke well beside the spine the arm at the fixed home stands between the camera and the
+stroke. Then the home is derived from the stroke instead: the IK solutions of the hovering
+start pose (the stroke's first pose lifted ``lift_m`` off the back) give the candidate
+branches; on each, the
 pose is pulled back along the tool axis (away from the back) and raised, and the first
 candidate is kept whose straight path down to the hover, the descent and the stroke's chord
 stay on one IK branch, and which leaves the stroke's region of the camera image free of the
@@ -20,12 +22,13 @@ from numpy.typing import NDArray
 
 from ..bodies.placement import Placement
 from ..camera import deproject
-from ..errors import KinematicsError
+from ..errors import InputError, KinematicsError
 from ..robot import UR3e, UrArm
 from ..scene import SelfFilter
 from .body_scene import stroke_poses_world
 from .clearance import arm_shapes
 from .depth_camera import DepthCamera
+from .plan_frames import check_view
 from .scene import SceneConfig, build_scene
 from .segments import interpolate_poses
 
@@ -58,8 +61,9 @@ def body_home_q_rad(
     lift_m: float = 0.04,
     view_margin_px: float = 90.0,
 ) -> tuple[float, ...]:
-    """``default_q_rad`` if the approach from it to the stroke stays on one IK branch, else a
-    home derived from the stroke (module doc). Joints (rad). Raises :class:`KinematicsError`
+    """``default_q_rad`` if the approach from it to the stroke stays on one IK branch and the
+    arm there leaves the camera's view of the markers clear, else a home derived from the
+    stroke (module doc). Joints (rad). Raises :class:`KinematicsError`
     when no candidate passes."""
     robot = UR3e()
     T_tcp_flange = np.linalg.inv(config.T_flange_tcp)
@@ -82,17 +86,25 @@ def body_home_q_rad(
         return None if q is None else q[-1]
 
     T_default = robot.fk(default) @ config.T_flange_tcp
+    scene = build_scene(config)
+    data = mujoco.MjData(scene.model)
+    scene.update_back(0.0)
+    why_not_default = "from the demo's home the approach needs an IK branch change"
     if on_branch(T_default, default) is not None:
-        return tuple(float(x) for x in default_q_rad)
+        scene.set_joints(data, default)
+        try:
+            check_view(scene, data)
+        except InputError:
+            # a stroke well beside the spine: the arm at the fixed home hides it
+            why_not_default = "at the demo's home the arm stands between the camera and the stroke"
+        else:
+            return tuple(float(x) for x in default_q_rad)
 
     sols, counts = robot.ik_all((hover @ T_tcp_flange)[None])
     branches = sorted(
         (sols[0, k] for k in range(int(counts[0]))),
         key=lambda q: float(np.abs(q - default).sum()),
     )
-    scene = build_scene(config)
-    data = mujoco.MjData(scene.model)
-    scene.update_back(0.0)
     shapes = arm_shapes(scene)
     px = np.asarray(placement.markers_px)
     lo, hi = px.min(axis=0) - view_margin_px, px.max(axis=0) + view_margin_px
@@ -121,10 +133,15 @@ def body_home_q_rad(
                     ).on_robot(pts)
                     v, u = np.nonzero(mask)
                     inside = (u >= lo[0]) & (u <= hi[0]) & (v >= lo[1]) & (v <= hi[1])
-                    if not inside.any():
-                        return tuple(float(x) for x in q_home)
+                    if inside.any():
+                        continue
+                    try:
+                        # a link nearer the lens than the D435 reads leaves no pixel to mask
+                        check_view(scene, data)
+                    except InputError:
+                        continue
+                    return tuple(float(x) for x in q_home)
     raise KinematicsError(
-        "no home pose for this body: from the demo's home the approach needs an IK branch "
-        "change, and no pose pulled back from the stroke's start on its branch keeps the arm "
-        "out of the camera's view of the stroke"
+        f"no home pose for this body: {why_not_default}, and no pose pulled back from the "
+        "stroke's start on its branch keeps the arm out of the camera's view of the stroke"
     )
