@@ -53,6 +53,13 @@ def interpolate_poses(A: F64, B: F64, step_m: float = 0.002, step_rad: float = 0
     return out
 
 
+def arc_length_m(poses: F64) -> F64:
+    """(N,) TCP arc length (m) along a pose sequence (N, 4, 4), 0 at the first pose."""
+    return np.concatenate(
+        [[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1))]
+    )
+
+
 def path_parameter(poses: F64) -> F64:
     """Path parameter of a pose sequence: TCP arc length plus 5 cm per radian of rotation."""
     dp = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
@@ -112,9 +119,7 @@ class SegmentPlanner:
 
         arm = self.kin.arm
         q = np.asarray(seed_q, dtype=np.float64)
-        along_m = np.concatenate(
-            [[0.0], np.cumsum(np.linalg.norm(np.diff(tcp_poses[:, :3, 3], axis=0), axis=1))]
-        )
+        along_m = arc_length_m(tcp_poses)
         for i, T in enumerate(tcp_poses @ self.T_tcp_flange):
             try:
                 nxt = np.asarray(arm.ik_nearest(T, q), dtype=np.float64)

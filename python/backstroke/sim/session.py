@@ -32,6 +32,7 @@ from .plan_frames import capture_plan_frames, validate_plan_frames
 from .scene import Scene, SceneConfig, build_scene
 from .segments import (
     SegmentPlanner,
+    arc_length_m,
     interpolate_poses,
     lifted,
     perturb,
@@ -336,9 +337,7 @@ def run_session(
         0.1,
         "descend",
     )
-    arc = np.concatenate(
-        [[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1))]
-    )
+    arc = arc_length_m(poses)
     stroke = planner.segment(
         poses, descend.q_rad[-1], cfg.speed_mps, cfg.stroke_acceleration_mps2, "stroke", p=arc
     )
