@@ -419,3 +419,82 @@ def test_a_home_is_derived_when_the_fixed_one_hides_the_stroke(tmp_path: Path) -
     assert main([*argv, "--strokes", "1", "--speed", "medium", "--out", str(out)]) == 0
     doc = json.loads((out / "report.json").read_text())
     assert doc["surface"]["strokes"] == 1 and doc["surface"]["theta_error_max_deg"] < 2.0
+
+
+def test_the_clearance_check_refuses_an_arm_through_the_camera_housing() -> None:
+    """MuJoCo collides the arm with the D435's housing and the stool, so an arm path through
+    one stalls there (the pad never reaches the back); the clearance check now knows them
+    and refuses such a motion before anything moves, naming what is in the way."""
+    from backstroke.errors import SafetyError
+    from backstroke.robot import UR3e
+    from backstroke.sim.clearance import (
+        FIXTURE_CLEARANCE_M,
+        arm_shapes,
+        check_clearance,
+        fixture_clearance,
+        scene_fixtures,
+    )
+    from backstroke.sim.session import HOME_Q_RAD
+    from backstroke.sim.timing import JointTrajectory
+
+    scene = build_scene()
+    fixtures = scene_fixtures(scene)
+    assert {"d435_housing", "seat", "stool_leg"} <= {name for name, _ in fixtures}
+    shapes = arm_shapes(scene)
+    # the demo's home is well clear of them
+    assert fixture_clearance(fixtures, shapes, np.asarray(HOME_Q_RAD))[2] > 0.1
+    # the pad's centre 1.5 cm behind the lens: inside the housing
+    T = scene.T_base_camera.copy()
+    T[:3, 3] -= 0.015 * T[:3, 2]
+    robot = UR3e(tcp=scene.config.T_flange_tcp)
+    q = None
+    for flip in (np.eye(4), np.diag([1.0, -1.0, -1.0, 1.0])):
+        sols, counts = robot.ik_all((T @ flip)[None])
+        if counts[0]:
+            q = sols[0, 0]
+            break
+    assert q is not None
+    shape, fixture, dist, _ = fixture_clearance(fixtures, shapes, q)
+    assert fixture == "d435_housing" and dist < FIXTURE_CLEARANCE_M
+    qs = np.vstack([HOME_Q_RAD, q])
+    traj = JointTrajectory(
+        0.0,
+        0.05,
+        qs,
+        np.zeros_like(qs),
+        np.zeros_like(qs),
+        np.zeros(2),
+        np.zeros(2, bool),
+        "approach",
+    )
+    with pytest.raises(SafetyError, match="D435 camera's housing"):
+        check_clearance(scene, [traj], 0.001)
+
+
+def test_a_derived_home_keeps_the_arm_out_of_the_camera_housing() -> None:
+    """male_middle_average_seated at +80 mm: the fixed home hides the stroke, and the home
+    derived for it had the upper arm 5 mm inside the D435's housing, against which MuJoCo
+    held the arm 0.54 rad off its commanded joints, the pad 10 cm short of the back when the
+    stroke began ("no contact within 0.6 s of the stroke's start"). The derived home and its
+    way to the stroke and back now stay clear of the camera and the stool."""
+    import mujoco
+
+    from backstroke.sim.body_home import body_home_q_rad
+    from backstroke.sim.session import HOME_Q_RAD
+
+    cfg, placement = body_scene_config(
+        load_body("sample:male_middle_average_seated"), offset_m=0.08
+    )
+    home = body_home_q_rad(cfg, placement, HOME_Q_RAD)
+    assert home != HOME_Q_RAD
+    scene = build_scene(cfg)
+    data = mujoco.MjData(scene.model)
+    scene.set_joints(data, np.asarray(home))
+    mujoco.mj_forward(scene.model, data)
+    robot_geoms = {g for g in range(scene.model.ngeom) if scene.model.geom_contype[g] & 2}
+    arm_contacts = [
+        (int(c.geom1), int(c.geom2), float(c.dist))
+        for c in data.contact[: data.ncon]
+        if {int(c.geom1), int(c.geom2)} & robot_geoms
+    ]
+    assert arm_contacts == []

@@ -8,10 +8,14 @@ stroke. Then the home is derived from the stroke instead: the IK solutions of th
 start pose (the stroke's first pose lifted ``lift_m`` off the back) give the candidate
 branches; on each, the
 pose is pulled back along the tool axis (away from the back) and raised, and the first
-candidate is kept whose straight path down to the hover, the descent and the stroke's chord
-stay on one IK branch, and which leaves the stroke's region of the camera image free of the
-arm: a depth frame is rendered with the arm there and the arm's shapes (the self-filter,
-inflated 1 cm) must cover none of its pixels within ``view_margin_px`` of the markers.
+candidate is kept whose straight path down to the hover, the descent, the stroke's chord,
+the lift and the straight retreat home stay on one IK branch, along which no part of the arm
+(pad included) comes within ``FIXTURE_CLEARANCE_M`` (5 mm) of the D435's housing or the stool
+(MuJoCo collides the arm with them: an arm sent through the housing stalls against it and
+the pad never reaches the back), and which leaves the stroke's region of the camera image
+free of the arm: a depth frame is rendered with the arm there and the arm's shapes (the
+self-filter, inflated 1 cm) must cover none of its pixels within ``view_margin_px`` of the
+markers. The fixed home must pass the same branch and fixture tests.
 """
 
 from __future__ import annotations
@@ -26,7 +30,13 @@ from ..errors import InputError, KinematicsError
 from ..robot import UR3e, UrArm
 from ..scene import SelfFilter
 from .body_scene import stroke_poses_world
-from .clearance import arm_shapes
+from .clearance import (
+    FIXTURE_CLEARANCE_M,
+    arm_shapes,
+    fixture_clearance,
+    fixture_label,
+    scene_fixtures,
+)
 from .depth_camera import DepthCamera
 from .plan_frames import check_view
 from .scene import SceneConfig, build_scene
@@ -41,6 +51,19 @@ MAX_STEP_RAD = 0.1
 #: Pull-backs along the tool axis (m) and rises (m, world z) tried, nearest first.
 PULL_BACK_M = (0.12, 0.16, 0.20, 0.25)
 RISE_M = (0.0, 0.05, 0.10)
+#: Pull-backs tried (at each rise) when none of those passes: nearer and farther (m). A stroke
+#: well beside the spine (male_middle_average_seated at +80 mm) has the arm, pulled back
+#: 12–25 cm, through the D435's housing wherever it leaves the camera's view clear.
+EXTRA_PULL_BACK_M = (0.08, 0.30)
+
+
+def _candidates() -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """The (rise m, pull-back m) grids in the order tried (each on every branch before the
+    next): the main grid, then the extra pull-backs."""
+    return (
+        [(r, b) for r in RISE_M for b in PULL_BACK_M],
+        [(r, b) for r in RISE_M for b in EXTRA_PULL_BACK_M],
+    )
 
 
 def _continuous(robot: UrArm, poses_flange: F64, seed: F64) -> F64 | None:
@@ -76,21 +99,53 @@ def body_home_q_rad(
     hover[:3, 3] -= lift_m * hover[:3, 2]  # tool z points into the back
     default = np.asarray(default_q_rad, dtype=np.float64)
 
+    hover_end = stroke[-1].copy()
+    hover_end[:3, 3] -= lift_m * hover_end[:3, 2]
+
     def on_branch(T_from: F64, q_from: F64) -> F64 | None:
-        """Joints at the stroke's end if from ``q_from`` (at ``T_from``) down to the hover,
-        the descent and the stroke stay on one branch."""
+        """Joints from ``q_from`` (at ``T_from``) down to the hover, the descent, the stroke,
+        the lift and the retreat back to ``T_from``, (N, 6), if they stay on one branch (the
+        session refuses a retreat that would need a branch change)."""
         path = np.concatenate(
-            [interpolate_poses(T_from, hover), interpolate_poses(hover, stroke[0], 0.001), stroke]
+            [
+                interpolate_poses(T_from, hover),
+                interpolate_poses(hover, stroke[0], 0.001),
+                stroke,
+                interpolate_poses(stroke[-1], hover_end, 0.001),
+                interpolate_poses(hover_end, T_from),
+            ]
         )
-        q = _continuous(robot, path @ T_tcp_flange, q_from)
-        return None if q is None else q[-1]
+        return _continuous(robot, path @ T_tcp_flange, q_from)
 
     T_default = robot.fk(default) @ config.T_flange_tcp
     scene = build_scene(config)
     data = mujoco.MjData(scene.model)
     scene.update_back(0.0)
+    shapes = arm_shapes(scene)
+    fixtures = scene_fixtures(scene)
+    blocked: list[tuple[float, str]] = []  # (distance m, what comes near what)
+
+    def stalls(q_path: F64) -> bool:
+        """True (and why, in ``blocked``) if the arm along ``q_path`` (N, 6) would come within
+        FIXTURE_CLEARANCE_M of the camera's housing or the stool: MuJoCo collides it there, so
+        it would stall against it short of the stroke."""
+        every = q_path[:: max(1, len(q_path) // 200)]
+        name, fixture, dist, _ = fixture_clearance(
+            fixtures, shapes, np.vstack([every, q_path[-1:]])
+        )
+        if dist >= FIXTURE_CLEARANCE_M:
+            return False
+        where = f"{-dist * 1000:.1f} mm inside" if dist < 0 else f"{dist * 1000:.1f} mm from"
+        blocked.append((dist, f"its {name} {where} {fixture_label(fixture)}"))
+        return True
+
     why_not_default = "from the demo's home the approach needs an IK branch change"
-    if on_branch(T_default, default) is not None:
+    q_default = on_branch(T_default, default)
+    if q_default is not None and stalls(np.vstack([default, q_default])):
+        why_not_default = (
+            f"from the demo's home the arm's path to the stroke brings {blocked[-1][1]}"
+        )
+    elif q_default is not None:
         scene.set_joints(data, default)
         try:
             check_view(scene, data)
@@ -105,42 +160,61 @@ def body_home_q_rad(
         (sols[0, k] for k in range(int(counts[0]))),
         key=lambda q: float(np.abs(q - default).sum()),
     )
-    shapes = arm_shapes(scene)
     px = np.asarray(placement.markers_px)
     lo, hi = px.min(axis=0) - view_margin_px, px.max(axis=0) + view_margin_px
     with DepthCamera.of_scene(scene, noise=None) as camera:
-        for q_hover in branches:
-            for rise in RISE_M:
-                for back in PULL_BACK_M:
-                    T = hover.copy()
-                    T[:3, 3] -= back * hover[:3, 2]
-                    T[2, 3] += rise
-                    up = _continuous(
-                        robot, interpolate_poses(hover, T) @ T_tcp_flange, np.asarray(q_hover)
-                    )
-                    if up is None:
-                        continue
-                    q_home = up[-1]
-                    T_home = robot.fk(q_home) @ config.T_flange_tcp
-                    if on_branch(T_home, q_home) is None:
-                        continue
-                    scene.set_joints(data, q_home)
-                    mujoco.mj_forward(scene.model, data)
-                    frame = camera.capture(data)
-                    pts = deproject(frame.depth, frame.intrinsics)
-                    mask = SelfFilter(
-                        shapes.shapes, shapes.link_poses(q_home[None])[0], scene.T_base_camera
-                    ).on_robot(pts)
-                    v, u = np.nonzero(mask)
-                    inside = (u >= lo[0]) & (u <= hi[0]) & (v >= lo[1]) & (v <= hi[1])
-                    if inside.any():
-                        continue
-                    try:
-                        # a link nearer the lens than the D435 reads leaves no pixel to mask
-                        check_view(scene, data)
-                    except InputError:
-                        continue
-                    return tuple(float(x) for x in q_home)
+
+        def passes(q_hover: F64, rise_m: float, back_m: float) -> F64 | None:
+            """The home pulled back ``back_m`` and raised ``rise_m`` from the hover on the
+            branch of ``q_hover`` (joints, rad), if it passes every test (module doc)."""
+            T = hover.copy()
+            T[:3, 3] -= back_m * hover[:3, 2]
+            T[2, 3] += rise_m
+            up = _continuous(robot, interpolate_poses(hover, T) @ T_tcp_flange, q_hover)
+            if up is None:
+                return None
+            q_home = up[-1]
+            T_home = robot.fk(q_home) @ config.T_flange_tcp
+            q_path = on_branch(T_home, q_home)
+            if q_path is None:
+                return None
+            scene.set_joints(data, q_home)
+            mujoco.mj_forward(scene.model, data)
+            frame = camera.capture(data)
+            pts = deproject(frame.depth, frame.intrinsics)
+            mask = SelfFilter(
+                shapes.shapes, shapes.link_poses(q_home[None])[0], scene.T_base_camera
+            ).on_robot(pts)
+            v, u = np.nonzero(mask)
+            inside = (u >= lo[0]) & (u <= hi[0]) & (v >= lo[1]) & (v <= hi[1])
+            if inside.any():
+                return None
+            try:
+                # a link nearer the lens than the D435 reads leaves no pixel to mask
+                check_view(scene, data)
+            except InputError:
+                return None
+            if stalls(np.vstack([q_home[None], q_path])):
+                return None
+            return np.asarray(q_home, dtype=np.float64)
+
+        for grid in _candidates():
+            for q_hover in branches:
+                for rise_m, back_m in grid:
+                    q_home = passes(np.asarray(q_hover), rise_m, back_m)
+                    if q_home is not None:
+                        return tuple(float(x) for x in q_home)
+    n_default = 1 if why_not_default.startswith("from the demo's home the arm's path") else 0
+    stalled = blocked[n_default:]
+    if stalled:
+        # the view and the branch allow a home, the camera's housing or the stool do not
+        raise KinematicsError(
+            f"no home pose for this body: {why_not_default}, and each of the {len(stalled)} "
+            "poses pulled back from the stroke's start that keep the arm out of the camera's "
+            "view of the stroke would bring the arm within "
+            f"{FIXTURE_CLEARANCE_M * 1000:.0f} mm of the camera or the stool on the way "
+            f"(closest: {min(stalled)[1]}), where it would stall short of the stroke"
+        )
     raise KinematicsError(
         f"no home pose for this body: {why_not_default}, and no pose pulled back from the "
         "stroke's start on its branch keeps the arm out of the camera's view of the stroke"

@@ -6,13 +6,14 @@ import math
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from ..arm_shapes import ArmShapes, ToolGeometry
 from ..errors import SafetyError
-from ..scene import Body
-from .scene import Scene, ur3e_urdf_path
+from ..scene import Body, ellipsoid_mesh
+from .scene import _ARM_BIT, Scene, ur3e_urdf_path
 from .timing import JointTrajectory
 
 if TYPE_CHECKING:
@@ -61,6 +62,72 @@ def body_label(scene: Scene) -> str:
     return "the mannequin's back" if name is None else f"the person's body ({name})"
 
 
+#: Clearance of the arm (pad included) from the scene's fixed things: the D435's housing, the
+#: stool (and the mannequin's thighs), m. MuJoCo collides the arm with them, so an arm path
+#: through one stops there (the arm stalls against it) instead of reaching the stroke.
+FIXTURE_CLEARANCE_M = 0.005
+
+_BOX_CORNERS = np.array(
+    [[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)], dtype=np.float64
+)
+# outward-wound faces of the corners above (index = 4·[x>0] + 2·[y>0] + [z>0])
+_BOX_FACES = np.array(
+    [
+        [0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5],  # -x, +x
+        [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6],  # -y, +y
+        [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],  # -z, +z
+    ],
+    dtype=np.int64,
+)  # fmt: skip
+
+
+def scene_fixtures(scene: Scene) -> list[tuple[str, Body]]:
+    """The fixed things in the world the arm collides with in MuJoCo besides the person's
+    body (its geoms on the world body whose contact bits take the arm's: the D435's housing,
+    the stool, the mannequin's thighs), each as (geom name, closed mesh in the robot base
+    frame). Boxes are exact, spheres 24×32 facets, any other shape its bounding sphere."""
+    m = scene.model
+    data = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, data)
+    T_bw = np.linalg.inv(scene.T_world_base)
+    out: list[tuple[str, Body]] = []
+    for g in range(m.ngeom):
+        if m.geom_bodyid[g] != 0 or not int(m.geom_conaffinity[g]) & _ARM_BIT:
+            continue
+        if g == scene.back_geom:
+            continue
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
+        centre = np.asarray(data.geom_xpos[g], dtype=np.float64)
+        R = np.asarray(data.geom_xmat[g], dtype=np.float64).reshape(3, 3)
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            v = (_BOX_CORNERS * m.geom_size[g]) @ R.T + centre
+            f = _BOX_FACES
+        else:
+            r = float(
+                m.geom_size[g][0]
+                if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+                else m.geom_rbound[g]
+            )
+            v, f = ellipsoid_mesh(centre, (r, r, r))
+        out.append((name, Body(v @ T_bw[:3, :3].T + T_bw[:3, 3], f)))
+    return out
+
+
+def fixture_clearance(
+    fixtures: list[tuple[str, Body]], shapes: ArmShapes, q_rad: F64
+) -> tuple[str, str, float, int]:
+    """(arm shape, fixture, distance m, configuration index) of the closest approach of any
+    arm shape (the pad included) to any fixture over the (N, 6) joint configurations
+    (distance +inf without fixtures)."""
+    poses = shapes.link_poses(np.atleast_2d(q_rad))
+    best = ("", "", math.inf, 0)
+    for fname, body in fixtures:
+        name, dist, k = body.clearance(shapes.shapes, poses).closest
+        if dist < best[2]:
+            best = (name, fname, dist, k)
+    return best
+
+
 def check_clearance(
     scene: Scene,
     trajectories: list[JointTrajectory],
@@ -81,6 +148,7 @@ def check_clearance(
     has each segment's allowance taken off."""
     shapes = arm_shapes(scene)
     body = Body(*body_mesh_base(scene))
+    fixtures = scene_fixtures(scene)
     what = body_label(scene)
     worst = math.inf
     for traj in trajectories:
@@ -91,6 +159,14 @@ def check_clearance(
         report = body.clearance(
             shapes.shapes, shapes.link_poses(traj.q_rad[idx]), touch_allowed=[shapes.pad_link]
         )
+        name, fixture, d_fix, k_fix = fixture_clearance(fixtures, shapes, traj.q_rad[idx])
+        if d_fix < FIXTURE_CLEARANCE_M:
+            raise SafetyError(
+                f"{traj.label}: the arm's {name} would come {d_fix * 1000:.1f} mm from "
+                f"{fixture_label(fixture)} (clearance {FIXTURE_CLEARANCE_M * 1000:.0f} mm) at "
+                f"t = {idx[k_fix] * traj.dt_s:.2f} s into the segment; it would stall against "
+                "it short of the stroke; refusing"
+            )
         name, dist, k = report.closest
         dist -= bulge
         worst = min(worst, dist)
@@ -111,6 +187,16 @@ def check_clearance(
                 f"at t = {idx[k] * traj.dt_s:.2f} s into the segment; refusing"
             )
     return worst
+
+
+def fixture_label(geom: str) -> str:
+    """What a refusal calls a fixture's geom."""
+    return {
+        "d435_housing": "the D435 camera's housing",
+        "seat": "the stool's seat",
+        "stool_leg": "the stool's leg",
+        "thighs": "the mannequin's thighs",
+    }.get(geom, f"the scene's {geom!r}")
 
 
 def arm_shapes(scene: Scene) -> ArmShapes:
