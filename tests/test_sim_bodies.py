@@ -498,3 +498,53 @@ def test_a_derived_home_keeps_the_arm_out_of_the_camera_housing() -> None:
         if {int(c.geom1), int(c.geom2)} & robot_geoms
     ]
     assert arm_contacts == []
+
+
+#: The home the derivation chose for male_middle_average_seated at +80 mm before it knew the
+#: camera's housing (rad): the upper arm 5 mm inside it.
+_HOME_IN_THE_HOUSING_RAD = (-1.0207, -1.5574, -1.2240, 2.2380, -2.5774, 2.7068)
+
+
+@pytest.mark.slow
+def test_an_arm_held_by_a_fixture_stops_the_session_naming_it(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Before anything moves the clearance check refuses that home; past the check (its
+    fixture clearance switched off here) the session stops at once, naming what holds the
+    arm, instead of 3 s later with "no contact within 0.6 s of the stroke's start"."""
+    from backstroke.errors import SafetyError
+    from backstroke.sim import clearance
+    from backstroke.sim.force_control import ForceControlConfig
+    from backstroke.sim.session import SessionConfig, run_session
+
+    scene_cfg, _ = body_scene_config(load_body("sample:male_middle_average_seated"), offset_m=0.08)
+    cfg = SessionConfig(
+        method="surface",
+        strokes=1,
+        home_q_rad=_HOME_IN_THE_HOUSING_RAD,
+        scene=scene_cfg,
+        force_control=ForceControlConfig(),
+    )
+    with pytest.raises(
+        SafetyError,
+        match=r"approach: the arm's upper_arm_link would come .* "
+        r"inside the D435 camera's housing",
+    ):
+        run_session(cfg)
+    monkeypatch.setattr(clearance, "FIXTURE_CLEARANCE_M", -1.0)
+    r = run_session(cfg)
+    assert (
+        r.stopped
+        and r.stop_reason.startswith("the arm's upper_arm_link ran")
+        and "into the D435 camera's housing at t = 0.00 s (approach)" in r.stop_reason
+    )
+
+
+@pytest.mark.slow
+def test_a_stroke_80_mm_beside_the_spine_strokes(tmp_path: Path) -> None:
+    """male_middle_average_seated at +80 mm: refused at the stroke's start ("no contact")
+    while the arm stalled against the camera's housing; now its home keeps clear of it."""
+    out = tmp_path / "demo"
+    argv = ["demo", "--body", "sample:male_middle_average_seated", "--stroke-offset-mm", "80"]
+    assert main([*argv, "--method", "surface", "--strokes", "1", "--out", str(out)]) == 0
+    doc = json.loads((out / "report.json").read_text())
+    s = doc["surface"]
+    assert s["strokes"] == 1 and s["theta_error_max_deg"] < 2.0 and s["contact_lost_s"] == 0.0

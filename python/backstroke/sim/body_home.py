@@ -35,6 +35,7 @@ from .clearance import (
     arm_shapes,
     fixture_clearance,
     fixture_label,
+    near,
     scene_fixtures,
 )
 from .depth_camera import DepthCamera
@@ -135,8 +136,7 @@ def body_home_q_rad(
         )
         if dist >= FIXTURE_CLEARANCE_M:
             return False
-        where = f"{-dist * 1000:.1f} mm inside" if dist < 0 else f"{dist * 1000:.1f} mm from"
-        blocked.append((dist, f"its {name} {where} {fixture_label(fixture)}"))
+        blocked.append((dist, f"its {name} {near(dist)} {fixture_label(fixture)}"))
         return True
 
     why_not_default = "from the demo's home the approach needs an IK branch change"

@@ -81,22 +81,27 @@ _BOX_FACES = np.array(
 )  # fmt: skip
 
 
-def scene_fixtures(scene: Scene) -> list[tuple[str, Body]]:
+def fixture_geoms(scene: Scene) -> dict[int, str]:
     """The fixed things in the world the arm collides with in MuJoCo besides the person's
-    body (its geoms on the world body whose contact bits take the arm's: the D435's housing,
-    the stool, the mannequin's thighs), each as (geom name, closed mesh in the robot base
-    frame). Boxes are exact, spheres 24×32 facets, any other shape its bounding sphere."""
+    body: geom id → name of its geoms on the world body whose contact bits take the arm's
+    (the D435's housing, the stool, the mannequin's thighs)."""
+    m = scene.model
+    return {
+        g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
+        for g in range(m.ngeom)
+        if m.geom_bodyid[g] == 0 and int(m.geom_conaffinity[g]) & _ARM_BIT and g != scene.back_geom
+    }
+
+
+def scene_fixtures(scene: Scene) -> list[tuple[str, Body]]:
+    """:func:`fixture_geoms` each as (geom name, closed mesh in the robot base frame). Boxes
+    are exact, spheres 24×32 facets, any other shape its bounding sphere."""
     m = scene.model
     data = mujoco.MjData(m)
     mujoco.mj_kinematics(m, data)
     T_bw = np.linalg.inv(scene.T_world_base)
     out: list[tuple[str, Body]] = []
-    for g in range(m.ngeom):
-        if m.geom_bodyid[g] != 0 or not int(m.geom_conaffinity[g]) & _ARM_BIT:
-            continue
-        if g == scene.back_geom:
-            continue
-        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
+    for g, name in fixture_geoms(scene).items():
         centre = np.asarray(data.geom_xpos[g], dtype=np.float64)
         R = np.asarray(data.geom_xmat[g], dtype=np.float64).reshape(3, 3)
         if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
@@ -111,6 +116,22 @@ def scene_fixtures(scene: Scene) -> list[tuple[str, Body]]:
             v, f = ellipsoid_mesh(centre, (r, r, r))
         out.append((name, Body(v @ T_bw[:3, :3].T + T_bw[:3, 3], f)))
     return out
+
+
+def fixture_contact(scene: Scene, data: mujoco.MjData, fixtures: Mapping[int, str]) -> str | None:
+    """``"<link> … <fixture>"`` if an arm geom penetrates one of ``fixtures`` (geom id →
+    name, :func:`fixture_geoms`) now, else None."""
+    m = scene.model
+    for i in range(data.ncon):
+        c = data.contact[i]
+        g1, g2 = int(c.geom1), int(c.geom2)
+        if c.dist >= 0 or (g1 not in fixtures and g2 not in fixtures):
+            continue
+        arm = g2 if g1 in fixtures else g1
+        link = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[arm]) or "arm"
+        fixture = fixtures[g1] if g1 in fixtures else fixtures[g2]
+        return f"{link} ran {-c.dist * 1000:.1f} mm into {fixture_label(fixture)}"
+    return None
 
 
 def fixture_clearance(
@@ -162,7 +183,7 @@ def check_clearance(
         name, fixture, d_fix, k_fix = fixture_clearance(fixtures, shapes, traj.q_rad[idx])
         if d_fix < FIXTURE_CLEARANCE_M:
             raise SafetyError(
-                f"{traj.label}: the arm's {name} would come {d_fix * 1000:.1f} mm from "
+                f"{traj.label}: the arm's {name} would come {near(d_fix)} "
                 f"{fixture_label(fixture)} (clearance {FIXTURE_CLEARANCE_M * 1000:.0f} mm) at "
                 f"t = {idx[k_fix] * traj.dt_s:.2f} s into the segment; it would stall against "
                 "it short of the stroke; refusing"
@@ -187,6 +208,11 @@ def check_clearance(
                 f"at t = {idx[k] * traj.dt_s:.2f} s into the segment; refusing"
             )
     return worst
+
+
+def near(dist_m: float) -> str:
+    """``"3.0 mm from"`` or, for a negative distance, ``"5.0 mm inside"``."""
+    return f"{-dist_m * 1000:.1f} mm inside" if dist_m < 0 else f"{dist_m * 1000:.1f} mm from"
 
 
 def fixture_label(geom: str) -> str:

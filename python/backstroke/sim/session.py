@@ -3,9 +3,11 @@
 Approach from the home pose to a hover point above the stroke's start, then repeated strokes
 (descend onto the back, stroke at the chosen speed, lift off, return above the start), then
 retreat home. Before anything moves, the whole motion is checked against the mannequin: no
-part of the arm but the pad may come closer than ``clearance_m``. While it runs, the contact
-force between pad and back is measured every 2 ms step; above ``force_limit_n`` the motion
-stops and the arm retreats.
+part of the arm but the pad may come closer than ``clearance_m``, and no part of it within
+``clearance.FIXTURE_CLEARANCE_M`` of the camera's housing or the stool. While it runs, the
+contact force between pad and back is measured every 2 ms step; above ``force_limit_n`` the
+motion stops and the arm retreats, as it does when one of those fixtures holds the arm (the
+stop reason names the link and the fixture).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from ..force_loop import ForceFault
 from ..plan import METHODS, StrokePlan, plan_stroke
 from ..still import DEFAULT_MAX_MOTION_M, DEFAULT_PLAN_FRAMES, PlanDepth
 from ..synthetic import DepthNoise
-from .clearance import body_mesh_base, check_clearance
+from .clearance import body_mesh_base, check_clearance, fixture_contact, fixture_geoms
 from .controller import ControllerGains, JointController
 from .depth_camera import D435_NOISE, DepthCamera, DepthFrame
 from .force_control import ForceControlConfig, ForceRecord, ForceSupervisor, OffsetController
@@ -395,6 +397,7 @@ def run_session(
         else None
     )
     moving_back = scene.back.displacement is not None
+    fixtures = fixture_geoms(scene)
     seg_i, n = 0, 0
     ctrl.follow(timed[0])
     stopped, reason, done = False, "", 0
@@ -426,9 +429,16 @@ def run_session(
         n += 1
         if progress is not None and n % 250 == 0:
             progress(n, total)
-        if abort is None and force > cfg.force_limit_n:
+        hit = fixture_contact(scene, data, fixtures) if abort is None else None
+        if abort is None and (force > cfg.force_limit_n or hit is not None):
+            # a fixture the clearance check passed (the camera's housing, the stool) holds
+            # the arm off its path: stop and say so, not later that the pad found no contact
             stopped = True
-            reason = force_stop_reason(force, cfg, float(data.time), tr.label)
+            reason = (
+                force_stop_reason(force, cfg, float(data.time), tr.label)
+                if hit is None
+                else f"the arm's {hit} at t = {data.time:.2f} s ({tr.label}); stopped and retreated"
+            )
             if sup is not None:
                 sup.stop()
             abort = start_retreat(planner, scene, data, T_home, cfg, ctrl)
