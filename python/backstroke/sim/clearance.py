@@ -138,12 +138,13 @@ def fixture_clearance(
     fixtures: list[tuple[str, Body]], shapes: ArmShapes, q_rad: F64
 ) -> tuple[str, str, float, int]:
     """(arm shape, fixture, distance m, configuration index) of the closest approach of any
-    arm shape (the pad included) to any fixture over the (N, 6) joint configurations
-    (distance +inf without fixtures)."""
+    moving arm shape (the pad included; not the base, which is fixed to the world like the
+    fixtures and never collides with them in MuJoCo) to any fixture over the (N, 6) joint
+    configurations (distance +inf without fixtures)."""
     poses = shapes.link_poses(np.atleast_2d(q_rad))
     best = ("", "", math.inf, 0)
     for fname, body in fixtures:
-        name, dist, k = body.clearance(shapes.shapes, poses).closest
+        name, dist, k = body.clearance(shapes.shapes, poses, touch_allowed=[0]).closest
         if dist < best[2]:
             best = (name, fname, dist, k)
     return best
