@@ -73,6 +73,39 @@ def test_successive_reaims_add_up_to_the_last_target(descent) -> None:  # type: 
     assert seg.lagging_s(cur.t_end_s - 0.01, cur, cfg) == 0.0
 
 
+def test_a_reaim_beyond_the_limits_is_taken_in_part(descent) -> None:  # type: ignore[no-untyped-def]
+    """A 15 mm jump of the target in the middle of the descent breaks the joint limits on the
+    longest ramp (150 ms): a share of it is taken within them, the segment's end moves that
+    far, and the segment counts as lagging (more than the noise allowance is left)."""
+    robot, old = descent
+    A, B = robot.fk(old.q_rad[0]), robot.fk(old.q_rad[-1])
+    seg = FollowedSegment("descend", A, B, (0.0, 0.0), last_ok_s=old.t0_s)
+    cfg = ReplanConfig(max_blend_s=0.15)
+    dz = 0.015
+    stroke = np.repeat(B[None], 3, axis=0)
+    stroke[:, :3, 3] += dz * B[:3, 2]
+    now = old.t0_s + 0.4
+    out = seg.follow(old, (dz, 0.0), stroke, now, robot, cfg)
+    assert out is not None, seg.why
+    assert seg.splices == 1 and seg.partial == 1 and seg.refused == 0
+    share = seg.shape[0] / dz
+    assert 0.1 <= share < 1.0
+    end = robot.fk(out.q_rad[-1])
+    np.testing.assert_allclose(end[:3, 3], B[:3, 3] + share * dz * B[:3, 2], atol=1e-9)
+    np.testing.assert_allclose(seg.B[:3, 3], end[:3, 3], atol=1e-9)
+    # within the limits, and still lagging: the stale clock was not reset
+    from backstroke.replan.splice import blend_excess
+
+    rest = _tail(out, int(np.ceil((now - out.t0_s) / out.dt_s - 1e-9)))
+    assert max(blend_excess(rest, 0.15, robot, cfg.limits, cfg.max_tcp_speed_mps)) <= 1.0
+    # all of it would not have been: that is why only a share was taken
+    whole = shifted_remainder(old, dz * B[:3, 2], now, 0.15, robot)
+    assert whole is not None
+    assert max(blend_excess(whole, 0.15, robot, cfg.limits, cfg.max_tcp_speed_mps)) > 1.0
+    assert seg.last_ok_s == old.t0_s
+    assert seg.lagging_s(now, out, cfg) == pytest.approx(0.4)
+
+
 def _traj(offset: float) -> JointTrajectory:
     s = np.linspace(0.0, 0.2, 201)
     q = np.stack([np.sin(3 * s + k) + offset * (1 + s) for k in range(6)], axis=1)

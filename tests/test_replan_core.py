@@ -12,7 +12,7 @@ from backstroke.arm_shapes import ArmShapes
 from backstroke.camera import Intrinsics
 from backstroke.errors import BackstrokeError
 from backstroke.replan import ReplanConfig, Replanner
-from backstroke.replan.splice import blend_excess, splice, splice_within_limits
+from backstroke.replan.splice import blend_excess, splice, splice_part, splice_within_limits
 from backstroke.robot import UR3e
 from backstroke.sim.timing import JointLimits, JointTrajectory
 
@@ -87,6 +87,41 @@ def test_core_splice_equals_the_formula_and_its_check_the_fk(superposed: bool) -
     short = _traj(old.t_end_s - 5 * DT, old.q_rad[-6:])
     tr, why = splice_within_limits(old, short, 0.06, 0.5, robot, limits, 0.25)
     assert tr is None and why == "10 ms of the stroke left: no room for a 60 ms blend"
+
+
+@pytest.mark.parametrize("superposed", [False, True])
+def test_a_change_too_large_for_the_blend_is_taken_in_part(superposed: bool) -> None:
+    """A 20 mrad elbow change in a 150 ms quintic blend needs 5.1 rad/s², past the elbow's
+    3.14: the whole change is refused, the largest share that keeps the limits is taken, and
+    the partial plan lies that share of the way from the old plan to the new one."""
+    robot, limits = UR3e(), JointLimits()
+    base = np.array([0.0, -1.2, 1.2, -1.5, -1.57, 0.0])
+    t = np.arange(400)[:, None] * DT
+    old = _traj(0.0, base + 0.01 * np.sin(t))
+    dq = np.array([0.0, 0.0, 0.02, 0.0, 0.0, 0.0])
+    target = _traj(0.0, old.q_rad + 1e-4) if superposed else None
+    ref = target if target is not None else old
+    new = _traj(50 * DT, ref.q_rad[50:] + dq)
+    whole, why = splice_within_limits(old, new, 0.06, 0.15, robot, limits, 0.25, target)
+    assert whole is None and "joint acceleration" in why
+    got = splice_part(old, new, 0.15, robot, limits, 0.25, target)
+    assert got is not None
+    tr, part, share = got
+    assert 0.3 < share < 0.75  # the blend's own acceleration: 3.14 / 5.1 = 0.61 of the change
+    assert max(blend_excess(tr, 0.15, robot, limits, 0.25)) <= 1.0
+    assert tr.tags["share"] == share and tr.tags["blend_s"] == 0.15
+    np.testing.assert_allclose(part.q_rad, ref.q_rad[50:] + share * dq, atol=1e-12)
+    # continuous at the splice, and past the blend the old plan moved by the share taken
+    np.testing.assert_allclose(tr.q_rad[0], old.q_rad[50], atol=1e-12)
+    np.testing.assert_allclose(tr.q_rad[-1], old.q_rad[-1] + share * dq, atol=1e-9)
+    # more would break the limit: the share is within a few per cent of the largest
+    more = _traj(50 * DT, ref.q_rad[50:] + 1.06 * share * dq)
+    assert splice_within_limits(old, more, 0.15, 0.15, robot, limits, 0.25, target)[0] is None
+    # a change so large that not a tenth of it fits, and no room for the blend: None
+    huge = _traj(50 * DT, ref.q_rad[50:] + 20 * dq)
+    assert splice_part(old, huge, 0.15, robot, limits, 0.25, target) is None
+    late = _traj(old.t_end_s - 5 * DT, ref.q_rad[-6:] + dq)
+    assert splice_part(old, late, 0.15, robot, limits, 0.25, target) is None
 
 
 def test_core_retiming_keeps_the_limits_or_refuses() -> None:

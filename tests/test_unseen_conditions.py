@@ -299,3 +299,24 @@ def test_an_across_stroke_session_is_refused_saying_why() -> None:
     body = load_body("sample:male_middle_average_seated", subdivisions=0)
     with pytest.raises(InputError, match="'across' stroke cannot be simulated"):
         body_scene_config(body, direction="across", length_m=0.24)
+
+
+def test_a_quick_small_sway_is_followed_through_the_stroke() -> None:
+    """Before: a ±3 mm sway at 0.5 Hz (30 mm/s² of the skin, twice the default sway's) stopped
+    the replanned stroke within 0.1 s of its start: the change the descent's last, unfollowed
+    stretch had left needed more joint acceleration than the motion's 150 ms blend allows
+    (1.14×), every frame was refused (``joint_limits``) and the plan went stale. Now such a
+    frame's change is taken in part, as far as the limits allow (``partial``), and the next
+    frames take in the rest."""
+    from backstroke.sim.breathing_report import breathing_section
+    from backstroke.sim.replan_session import BreathingConfig, run_breathing_session
+
+    sway = PersonMotion("sway", 0.003, 0.5)
+    b = run_breathing_session(BreathingConfig(session=_one_stroke(), motion=sway))
+    assert not b.result.stopped, b.result.stop_reason
+    assert b.result.strokes_done == 1
+    kinds = [f.kind for f in b.frames]
+    assert "stale" not in kinds
+    d = breathing_section(b)
+    assert d["gap_rms_mm"] < 1.0 and d["theta_error_max_deg"] < 2.0
+    assert d["contact_force_max_n"] < 5.0 and d["contact_lost_s"] == 0.0

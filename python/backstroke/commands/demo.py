@@ -553,8 +553,6 @@ def _run_breathing(args: argparse.Namespace) -> int:
         viz.close()
     if len(refusals) == len(modes):
         raise refusals[-1]
-    if len(refusals) == len(modes):
-        raise refusals[-1]
     doc["wall_time_s"] = time.perf_counter() - t0
     write_report(out / "report.json", doc)
     plots = write_breathing_plots(out, results)

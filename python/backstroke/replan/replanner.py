@@ -25,7 +25,7 @@ from ..sim.timing import JointTrajectory, time_parametrise
 from .config import ReplanConfig, ReplanEvent, ReplanResult
 from .offset_fit import TUKEY_ITERATIONS, TUKEY_MIN_SCALE_M, _Line, _line_pixels
 from .path import _PathMixin, merged_short_end
-from .splice import splice_within_limits
+from .splice import splice_part, splice_within_limits
 
 __all__ = ["Replanner"]
 
@@ -171,6 +171,9 @@ class Replanner(_PathMixin):
         self._target: JointTrajectory | None = None
         """The last plan spliced in, before its blend (what :attr:`trajectory` converges
         to): the next splice ramps its change on top (:func:`.splice.splice`)."""
+        self._aimed: tuple[float, float] = (0.0, 0.0)
+        """The shape ``(a_m, b)`` that :attr:`_target` is aimed at: the last fit, or after a
+        ``partial`` splice the share of the way to it that was taken."""
         k = intrinsics
         du = (self.end_px[0] - self.start_px[0]) / k.fx
         dv = (self.end_px[1] - self.start_px[1]) / k.fy
@@ -296,6 +299,7 @@ class Replanner(_PathMixin):
         ).shifted(t0_s)
         self.trajectory = traj
         self._target = traj
+        self._aimed = (0.0, 0.0) if shape is None else (float(shape[0]), float(shape[1]))
         self._t0_begin = float(t0_s)
         self._p_begin = float(traj.p[0])
         self._arc0 = arc
@@ -580,8 +584,29 @@ class Replanner(_PathMixin):
             c.max_tcp_speed_mps,
             self._target,
         )
+        share, lag = 1.0, 0.0
         if spliced is None:
-            return self._keep_or_stop(now, "joint_limits", why, wall0)
+            part = splice_part(
+                self.trajectory,
+                new,
+                c.max_blend_s,
+                self.robot,
+                c.limits,
+                c.max_tcp_speed_mps,
+                self._target,
+            )
+            if part is not None:
+                a_t, b_t = self._aimed
+                f = part[2]
+                a_t, b_t = a_t + f * (a - a_t), b_t + f * (b - b_t)
+                lag = abs(a - a_t) + abs(b - b_t) * half
+            # a share of the change moves the pad towards the back; while the plan still lags
+            # it by more than noise alone explains, the stale clock goes on
+            if part is None or (
+                lag > c.noise_allowance_m and not now - self._good_now_s <= c.max_stale_s
+            ):
+                return self._keep_or_stop(now, "joint_limits", why, wall0)
+            spliced, new, share = part
         self._undo = (
             self.trajectory,
             self._good,
@@ -589,12 +614,26 @@ class Replanner(_PathMixin):
             self._good_now_s,
             self.coefficients,
             self._target,
+            self._aimed,
         )
         self.trajectory = spliced
         self._target = new
+        self._aimed = (a, b) if share == 1.0 else (a_t, b_t)
         self._remember_good(ts, a, b)
-        self._good_now_s = now
         self.coefficients = coef
+        if lag <= c.noise_allowance_m:
+            self._good_now_s = now
+        if share < 1.0:
+            return self._result(
+                now,
+                "partial",
+                f"took {share:.0%} of the change within the limits, {lag * 1000:.1f} mm left "
+                f"({why})",
+                wall0,
+                offset=a,
+                coef=coef,
+                trajectory=self.trajectory,
+            )
         return self._result(
             now, "replanned", "", wall0, offset=a, coef=coef, trajectory=self.trajectory
         )
@@ -618,8 +657,9 @@ class Replanner(_PathMixin):
         now = _finite("now_s", now_s)
         if self._undo is None:
             raise InputError("revert: the last update made no trajectory to take back")
-        traj, good, recent, good_now, coef, target = self._undo
+        traj, good, recent, good_now, coef, target, aimed = self._undo
         self._target = target  # type: ignore[assignment]
+        self._aimed = aimed  # type: ignore[assignment]
         self.trajectory = traj  # type: ignore[assignment]
         self._good = good  # type: ignore[assignment]
         self._recent = list(recent)  # type: ignore[call-overload]

@@ -12,7 +12,14 @@ from ..errors import InputError
 from ..robot import UrArm
 from ..sim.timing import JointLimits, JointTrajectory
 
-__all__ = ["blend_excess", "splice", "splice_within_limits"]
+__all__ = [
+    "PART_AIM",
+    "PART_TRIES",
+    "blend_excess",
+    "splice",
+    "splice_part",
+    "splice_within_limits",
+]
 
 F64 = NDArray[np.float64]
 
@@ -143,3 +150,79 @@ def splice_within_limits(
         f"{v:.2f}x, joint acceleration {a:.2f}x the limit, TCP {tcp * max_tcp_speed_mps:.3f} "
         f"m/s (ceiling {max_tcp_speed_mps:g})"
     )
+
+
+#: Tries of :func:`splice_part` after the whole change: secant steps on the excess, which is
+#: nearly affine in the share taken (a blend's velocity and acceleration are linear in it).
+PART_TRIES = 5
+
+#: The excess :func:`splice_part` aims at: a little inside the limits, so that the secant's
+#: step lands within them.
+PART_AIM = 0.98
+
+
+def splice_part(
+    old: JointTrajectory,
+    new: JointTrajectory,
+    blend_s: float,
+    robot: UrArm,
+    limits: JointLimits,
+    max_tcp_speed_mps: float,
+    target: JointTrajectory | None = None,
+    min_share: float = 0.1,
+) -> tuple[JointTrajectory, JointTrajectory, float] | None:
+    """When no blend up to ``blend_s`` takes in all of the change ``new − target`` (or
+    ``new − old``) within the limits: the largest share ``f`` of it that one blend of
+    ``blend_s`` does take in, found by bisection (:data:`PART_STEPS`). → (spliced
+    trajectory, the partial plan ``target + f·(new − target)`` that the next splice goes on
+    from, ``f``), or None when not even ``min_share`` of it fits (or there is no room for the
+    blend). The partial plan is a convex combination of two trajectories that keep the joint
+    velocity and acceleration limits, so it keeps them too; in position it lies between
+    them, a share ``f`` of the way (to first order in the change, which is millimetres).
+
+    A share of the change, not all of it: the pad moves towards where the back is as fast as
+    the limits let it, instead of staying on the old plan until a frame's change happens to
+    fit; the caller decides how long it may go on lagging."""
+    o, n, tg = _operands(old, new, target)
+    base = tg if tg is not None else o
+    if len(base[0]) != len(n[0]):
+        return None
+    vl, al = _limits(limits)
+
+    def attempt(f: float) -> tuple[str, _Motion, _Motion | None, float]:
+        part: _Motion = (
+            np.ascontiguousarray(base[0] + f * (n[0] - base[0])),
+            np.ascontiguousarray(base[1] + f * (n[1] - base[1])),
+            np.ascontiguousarray(base[2] + f * (n[2] - base[2])),
+        )
+        kind, arrays, _s, excess = _core.splice_within_limits(
+            o, part, tg, new.dt_s, blend_s, blend_s, robot._kin, vl, al, float(max_tcp_speed_mps)
+        )
+        return kind, part, arrays, max(excess)
+
+    kind, whole, arrays, e1 = attempt(1.0)
+    if kind == "spliced" and arrays is not None:  # after all, all of it fits in one blend
+        tags = {**new.tags, "blend_s": float(blend_s), "share": 1.0}
+        return _joined(new, arrays, tags), new, 1.0
+    if kind != "over_limits":  # no room for the blend
+        return None
+    best: tuple[_Motion, _Motion, float] | None = None
+    f_prev, e_prev = 1.0, e1
+    f = PART_AIM / e1
+    for _ in range(PART_TRIES):
+        kind, part, arrays, e = attempt(f)
+        if kind == "no_room":
+            return None
+        if kind == "spliced" and arrays is not None:
+            best = (arrays, part, f)
+            break
+        # the excess of the worst sample is nearly affine in the share: the secant's root
+        slope = (e_prev - e) / (f_prev - f) if f_prev != f else 0.0
+        f_prev, e_prev = f, e
+        f = f - (e - PART_AIM) / slope if slope > 0.0 else 0.5 * f
+        f = min(max(f, 0.0), 0.9 * f_prev)
+    if best is None or best[2] < min_share:
+        return None
+    arrays, part, f = best
+    tags = {**new.tags, "blend_s": float(blend_s), "share": f}
+    return _joined(new, arrays, tags), _joined(new, part, dict(new.tags)), f

@@ -25,7 +25,7 @@ from scipy.spatial.transform import Rotation
 
 from ..errors import BackstrokeError
 from ..replan.config import ReplanConfig
-from ..replan.splice import blend_excess
+from ..replan.splice import PART_AIM, PART_TRIES, blend_excess
 from ..robot import UrArm
 from .timing import JointTrajectory
 
@@ -128,6 +128,8 @@ class FollowedSegment:
     last_ok_s: float = 0.0
     """When the segment last followed the body: its start or its last re-aim taken (s)."""
     splices: int = 0
+    partial: int = 0
+    """Of the splices, those that took only a share of the change (the limits)."""
     refused: int = 0
     why: list[str] = field(default_factory=list)
     """Why each refused re-aim was refused (time-stamped)."""
@@ -169,6 +171,7 @@ class FollowedSegment:
             return None
         why = "too little of the segment left, or no IK"
         new = None
+        over = 0.0  # the excess at the longest ramp, when the whole change breaks the limits
         for _ in range(8):  # a ramp's acceleration falls as 1/H²: lengthen it up to the limit
             new = shifted_remainder(current, shift, now_s, H, robot, rotvec)
             if new is None:
@@ -184,16 +187,62 @@ class FollowedSegment:
             new = None
             H_max = min(config.max_blend_s, left_s)
             if H >= H_max:
+                over = max(v, a, tcp)
                 break
             H = min(H_max, H * max(1.1, 1.02 * math.sqrt(a), 1.02 * v, 1.02 * tcp))
+        share = 1.0
+        if new is None and over > 1.0:
+            new, share = self._part(current, shift, rotvec, now_s, H, robot, config, over)
         if new is None:
             self.refused += 1
             self.why.append(f"{now_s:.3f} s: {why}")
             return None
-        self.B, self.shape = B, shape
         self.splices += 1
-        self.last_ok_s = now_s
+        if share < 1.0:
+            # a share of the way: the end moves that far, and the shape it is aimed by with it
+            self.partial += 1
+            B = self.B.copy()
+            B[:3, 3] += share * shift
+            B[:3, :3] = Rotation.from_rotvec(share * rotvec).as_matrix() @ self.B[:3, :3]
+            shape = (
+                self.shape[0] + share * (shape[0] - self.shape[0]),
+                self.shape[1] + share * (shape[1] - self.shape[1]),
+            )
+        self.B, self.shape = B, shape
+        # following, unless what is left of the change is more than noise alone explains
+        if (1.0 - share) * float(np.linalg.norm(shift)) <= config.noise_allowance_m:
+            self.last_ok_s = now_s
         return _spliced(current, new)
+
+    def _part(
+        self,
+        current: JointTrajectory,
+        shift: F64,
+        rotvec: F64,
+        now_s: float,
+        H: float,
+        robot: UrArm,
+        config: ReplanConfig,
+        over: float,
+    ) -> tuple[JointTrajectory | None, float]:
+        """The largest share of the re-aim (shift and turn) that the ramp of ``H`` brings in
+        within the limits, when all of it breaks them by ``over`` (×): secant steps on the
+        excess, nearly affine in the share (:func:`~backstroke.replan.splice.splice_part`
+        does the same for the stroke's splices). → (re-aimed rest, share), or (None, 0)."""
+        f_prev, e_prev = 1.0, over
+        f = PART_AIM / over
+        for _ in range(PART_TRIES):
+            new = shifted_remainder(current, f * shift, now_s, H, robot, f * rotvec)
+            if new is None:
+                return None, 0.0
+            e = max(blend_excess(new, H, robot, config.limits, config.max_tcp_speed_mps))
+            if e <= 1.0:
+                return (new, f) if f >= 0.1 else (None, 0.0)
+            slope = (e_prev - e) / (f_prev - f) if f_prev != f else 0.0
+            f_prev, e_prev = f, e
+            f = f - (e - PART_AIM) / slope if slope > 0.0 else 0.5 * f
+            f = min(max(f, 0.0), 0.9 * f_prev)
+        return None, 0.0
 
     def lagging_s(
         self, now_s: float, current: JointTrajectory | None, config: ReplanConfig

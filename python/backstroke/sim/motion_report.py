@@ -57,5 +57,6 @@ def motion_outcome(b: BreathingResult) -> dict[str, Any]:
         "motion_abort_steps": int(aborted.sum()),
         "motion_stop_reason": r.stop_reason,
         "follow_splices": int(b.follow.get("splices", 0)),
+        "follow_partial": int(b.follow.get("partial", 0)),
         "follow_refused": int(b.follow.get("refused", 0)),
     }

@@ -122,8 +122,9 @@ class BreathingResult:
     camera_s: float
     """Wall time spent rendering frames (s)."""
     follow: dict[str, int] = field(default_factory=dict)
-    """The descents' and lifts' re-aims at the moving body: ``splices`` taken, ``refused``
-    (no blend within the limits, or the segment nearly done)."""
+    """The descents' and lifts' re-aims at the moving body: ``splices`` taken (``partial``: of
+    them, those that took only a share of the change, the limits allowing no more),
+    ``refused`` (no blend within the limits, or the segment nearly done)."""
     follow_refusals: list[str] = field(default_factory=list)
     """Why each refused re-aim was refused (sim time first)."""
 
@@ -351,7 +352,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
     pending: tuple[float, ReplanResult] | None = None  # a result still being computed
     seg: FollowedSegment | None = None  # the descent or lift being re-aimed at the body
     stroke_shape: tuple[float, float] | None = None  # the shape the descent landed on
-    follow_counts = {"splices": 0, "refused": 0}
+    follow_counts = {"splices": 0, "partial": 0, "refused": 0}
     follow_why: list[str] = []
 
     def look(t_now: float) -> ReplanResult:
@@ -444,6 +445,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
             pending = None
             if seg is not None:
                 follow_counts["splices"] += seg.splices
+                follow_counts["partial"] += seg.partial
                 follow_counts["refused"] += seg.refused
                 follow_why.extend(seg.why)
             current = start(label, label_k)
@@ -608,6 +610,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
     )
     if seg is not None:
         follow_counts["splices"] += seg.splices
+        follow_counts["partial"] += seg.partial
         follow_counts["refused"] += seg.refused
         follow_why.extend(seg.why)
     return BreathingResult(result, bc, replanner, frames, camera_s, follow_counts, follow_why)
