@@ -1,4 +1,5 @@
-"""The clearance check: no part of the arm but the pad near the body over a whole motion."""
+"""The clearance check: no part of the arm but the pad near the body over a whole motion,
+no part of it near the scene's fixtures (the camera's housing, the stool)."""
 
 from __future__ import annotations
 
@@ -159,7 +160,10 @@ def check_clearance(
     followed: Mapping[str, float] | None = None,
 ) -> float:
     """Smallest distance (m) between the arm (everything but the pad) and the body over the
-    trajectories, sampled every ``every_s``; raises :class:`SafetyError` under ``clearance_m``.
+    trajectories, sampled every ``every_s``; raises :class:`SafetyError` under ``clearance_m``,
+    and when any moving part of the arm, pad included, comes within
+    :data:`FIXTURE_CLEARANCE_M` of a fixture (:func:`scene_fixtures`: the camera's housing,
+    the stool), against which MuJoCo would hold it.
 
     The arm is the URDF's collision cylinders as capsules plus the pad holder
     (:class:`backstroke.arm_shapes.ArmShapes`), the body the back's closed slab mesh
