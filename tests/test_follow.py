@@ -76,7 +76,7 @@ def test_successive_reaims_add_up_to_the_last_target(descent) -> None:  # type: 
 def test_a_reaim_beyond_the_limits_is_taken_in_part(descent) -> None:  # type: ignore[no-untyped-def]
     """A 15 mm jump of the target in the middle of the descent breaks the joint limits on the
     longest ramp (150 ms): a share of it is taken within them, the segment's end moves that
-    far, and the segment counts as lagging (more than the noise allowance is left)."""
+    far, and the segment still counts as lagging (its stale clock is not reset)."""
     robot, old = descent
     A, B = robot.fk(old.q_rad[0]), robot.fk(old.q_rad[-1])
     seg = FollowedSegment("descend", A, B, (0.0, 0.0), last_ok_s=old.t0_s)

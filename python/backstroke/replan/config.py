@@ -18,7 +18,7 @@ __all__ = ["EVENT_KINDS", "ReplanConfig", "ReplanEvent", "ReplanResult"]
 #: What :meth:`Replanner.update` can report.
 EVENT_KINDS = (
     "replanned",  # a new trajectory for the rest of the stroke
-    "partial",  # the limits take in only part of the change: a share of it, the lag goes on
+    "partial",  # the limits let in only a share of the change: taken, the stale clock runs on
     "missing",  # no frame: the last plan stays
     "timestamp",  # the frame's timestamp is not finite, not after the last, or implausible
     "frozen",  # the same pixels as the last frame (a stuck camera): the last plan stays

@@ -600,11 +600,10 @@ class Replanner(_PathMixin):
                 f = part[2]
                 a_t, b_t = a_t + f * (a - a_t), b_t + f * (b - b_t)
                 lag = abs(a - a_t) + abs(b - b_t) * half
-            # a share of the change moves the pad towards the back; while the plan still lags
-            # it by more than noise alone explains, the stale clock goes on
-            if part is None or (
-                lag > c.noise_allowance_m and not now - self._good_now_s <= c.max_stale_s
-            ):
+            # a share of the change moves the pad towards the back, but the plan still lags
+            # it: the stale clock goes on until a frame's whole change is taken in, so the
+            # follow lag the clearance check allows for (.sim.clearance.follow_lag_s) holds
+            if part is None or not now - self._good_now_s <= c.max_stale_s:
                 return self._keep_or_stop(now, "joint_limits", why, wall0)
             spliced, new, share = part
         self._undo = (
@@ -621,8 +620,6 @@ class Replanner(_PathMixin):
         self._aimed = (a, b) if share == 1.0 else (a_t, b_t)
         self._remember_good(ts, a, b)
         self.coefficients = coef
-        if lag <= c.noise_allowance_m:
-            self._good_now_s = now
         if share < 1.0:
             return self._result(
                 now,
@@ -634,6 +631,7 @@ class Replanner(_PathMixin):
                 coef=coef,
                 trajectory=self.trajectory,
             )
+        self._good_now_s = now
         return self._result(
             now, "replanned", "", wall0, offset=a, coef=coef, trajectory=self.trajectory
         )

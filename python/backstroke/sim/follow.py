@@ -209,8 +209,7 @@ class FollowedSegment:
                 self.shape[1] + share * (shape[1] - self.shape[1]),
             )
         self.B, self.shape = B, shape
-        # following, unless what is left of the change is more than noise alone explains
-        if (1.0 - share) * float(np.linalg.norm(shift)) <= config.noise_allowance_m:
+        if share == 1.0:  # a share of the change still lags the body: the stale clock goes on
             self.last_ok_s = now_s
         return _spliced(current, new)
 
