@@ -28,7 +28,7 @@ from ..robot import UR3e
 from ..still import PlanDepth
 from .back import NormalDisplacement
 from .breathing import Breathing
-from .clearance import arm_shapes, check_clearance, follow_lag_s
+from .clearance import arm_shapes, check_clearance, fixture_geoms, follow_lag_s
 from .depth_camera import DepthCamera
 from .faults import FaultPlan
 from .follow import FollowedSegment
@@ -49,7 +49,7 @@ from .session import (
     SessionResult,
     _stroke_start_end,
     control_step,
-    force_stop_reason,
+    step_stop_reason,
 )
 from .timing import JointTrajectory
 
@@ -324,6 +324,7 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
     total = int(round((approach.duration_s + n_strokes * cycle + retreat0.duration_s) / dt))
     total += int(8.0 / dt)
     log = SessionLog.allocate(total)
+    fixtures = fixture_geoms(scene)
     from .controller import JointController
     from .force_control import ForceSupervisor, OffsetController
 
@@ -580,9 +581,9 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
         n += 1
         if progress is not None and n % 250 == 0:
             progress(n, total)
-        if abort is None and force > cfg.force_limit_n:
-            stopped = True
-            reason = force_stop_reason(force, cfg, float(data.time), tr.label)
+        why = step_stop_reason(scene, data, fixtures, force, cfg, tr.label) if abort is None else ""
+        if why:
+            stopped, reason = True, why
             if sup is not None:
                 sup.stop()
             abort = start_retreat(planner, scene, data, T_home, cfg, ctrl)

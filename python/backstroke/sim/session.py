@@ -429,16 +429,9 @@ def run_session(
         n += 1
         if progress is not None and n % 250 == 0:
             progress(n, total)
-        hit = fixture_contact(scene, data, fixtures) if abort is None else None
-        if abort is None and (force > cfg.force_limit_n or hit is not None):
-            # a fixture the clearance check passed (the camera's housing, the stool) holds
-            # the arm off its path: stop and say so, not later that the pad found no contact
-            stopped = True
-            reason = (
-                force_stop_reason(force, cfg, float(data.time), tr.label)
-                if hit is None
-                else f"the arm's {hit} at t = {data.time:.2f} s ({tr.label}); stopped and retreated"
-            )
+        why = step_stop_reason(scene, data, fixtures, force, cfg, tr.label) if abort is None else ""
+        if why:
+            stopped, reason = True, why
             if sup is not None:
                 sup.stop()
             abort = start_retreat(planner, scene, data, T_home, cfg, ctrl)
@@ -496,6 +489,26 @@ def force_stop_reason(force_n: float, cfg: SessionConfig, t_s: float, segment: s
         f"contact force {force_n:.1f} N above the {cfg.force_limit_n:g} N ceiling "
         f"at t = {t_s:.2f} s ({segment}); stopped and retreated"
     )
+
+
+def step_stop_reason(
+    scene: Scene,
+    data: mujoco.MjData,
+    fixtures: dict[int, str],
+    force_n: float,
+    cfg: SessionConfig,
+    segment: str,
+) -> str:
+    """Why the motion must stop after this step, in one line ('' to go on): a fixture the
+    clearance check passed (the camera's housing, the stool; ``fixtures`` from
+    :func:`.clearance.fixture_geoms`) holds the arm off its path — said now, not later as a
+    pad that found no contact — or the contact force is over the ceiling."""
+    hit = fixture_contact(scene, data, fixtures)
+    if hit is not None:
+        return f"the arm's {hit} at t = {data.time:.2f} s ({segment}); stopped and retreated"
+    if force_n > cfg.force_limit_n:
+        return force_stop_reason(force_n, cfg, float(data.time), segment)
+    return ""
 
 
 def _record(
