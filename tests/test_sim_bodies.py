@@ -536,6 +536,11 @@ def test_an_arm_held_by_a_fixture_stops_the_session_naming_it(monkeypatch) -> No
         and r.stop_reason.startswith("the arm's upper_arm_link ran")
         and "into the D435 camera's housing at t = 0.00 s (approach)" in r.stop_reason
     )
+    # the replanned session's own loop stops the same way
+    from backstroke.sim.replan_session import BreathingConfig, run_breathing_session
+
+    b = run_breathing_session(BreathingConfig(session=cfg))
+    assert b.result.stopped and b.result.stop_reason.startswith("the arm's upper_arm_link ran")
 
 
 @pytest.mark.slow
