@@ -553,3 +553,32 @@ def test_a_stroke_80_mm_beside_the_spine_strokes(tmp_path: Path) -> None:
     doc = json.loads((out / "report.json").read_text())
     s = doc["surface"]
     assert s["strokes"] == 1 and s["theta_error_max_deg"] < 2.0 and s["contact_lost_s"] == 0.0
+
+
+@pytest.mark.slow
+def test_a_home_on_the_edge_of_a_branch_change_is_replaced(tmp_path: Path) -> None:
+    """An ANNY woman nobody had run (tall, upright), 50 mm beside the spine: the fixed home's
+    path to the mesh's stroke stayed on one IK branch, but a 1° tilt of the tool flipped the
+    wrist, and the plan's own descent did ("descend: … an IK branch change … wrist_3_joint
+    would turn 2.56 rad at once"; refused before moving). A home whose path keeps its branch
+    with the tool tilted 2° either way is derived instead, and the stroke runs."""
+    import importlib.util
+
+    if importlib.util.find_spec("anny") is None:
+        pytest.skip("needs ANNY's data: pip install --no-deps anny")
+    from backstroke.sim.body_home import body_home_q_rad
+    from backstroke.sim.session import HOME_Q_RAD
+
+    spec = (
+        "anny:gender=0,age=0.881,muscle=0.82,weight=0.58,height=0.99,proportions=0.83,"
+        "posture=upright"
+    )
+    cfg, placement = body_scene_config(load_body(spec), offset_m=0.05)
+    assert body_home_q_rad(cfg, placement, HOME_Q_RAD) != HOME_Q_RAD
+    out = tmp_path / "demo"
+    argv = ["demo", "--body", spec, "--stroke-offset-mm", "50", "--method", "surface"]
+    assert main([*argv, "--strokes", "1", "--speed", "medium", "--out", str(out)]) == 0
+    doc = json.loads((out / "report.json").read_text())
+    assert doc["surface"]["strokes"] == 1
+    assert doc["surface"]["theta_error_mean_deg"] < 0.5
+    assert doc["surface"]["theta_error_max_deg"] < 2.0

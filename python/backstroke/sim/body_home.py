@@ -20,9 +20,12 @@ markers. The fixed home must pass the same branch and fixture tests.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
 from ..bodies.placement import Placement
 from ..camera import deproject
@@ -56,6 +59,11 @@ RISE_M = (0.0, 0.05, 0.10)
 #: well beside the spine (male_middle_average_seated at +80 mm) has the arm, pulled back
 #: 12–25 cm, through the D435's housing wherever it leaves the camera's view clear.
 EXTRA_PULL_BACK_M = (0.08, 0.30)
+#: The tool tilt (rad) a home's path must also stay on one IK branch under: the plan's tool
+#: normal lies up to some 2° from the mesh's that this module tests with, and a path on the
+#: edge of a branch change passed here and was refused at the session (an unseen ANNY woman,
+#: upright, 50 mm beside the spine: a 1° tilt flipped the descent's wrist).
+TILT_MARGIN_RAD = math.radians(2.0)
 
 
 def _candidates() -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
@@ -103,20 +111,37 @@ def body_home_q_rad(
     hover_end = stroke[-1].copy()
     hover_end[:3, 3] -= lift_m * hover_end[:3, 2]
 
-    def on_branch(T_from: F64, q_from: F64) -> F64 | None:
+    def on_branch(T_from: F64, q_from: F64, tilt: F64 | None = None) -> F64 | None:
         """Joints from ``q_from`` (at ``T_from``) down to the hover, the descent, the stroke,
         the lift and the retreat back to ``T_from``, (N, 6), if they stay on one branch (the
-        session refuses a retreat that would need a branch change)."""
+        session refuses a retreat that would need a branch change); ``tilt``: (3, 3) the
+        stroke's tool turned by it (about the tool's own axes)."""
+        line, up, up_end = stroke, hover, hover_end
+        if tilt is not None:
+            line = stroke.copy()
+            line[:, :3, :3] = stroke[:, :3, :3] @ tilt
+            up, up_end = line[0].copy(), line[-1].copy()
+            up[:3, 3] -= lift_m * up[:3, 2]
+            up_end[:3, 3] -= lift_m * up_end[:3, 2]
         path = np.concatenate(
             [
-                interpolate_poses(T_from, hover),
-                interpolate_poses(hover, stroke[0], 0.001),
-                stroke,
-                interpolate_poses(stroke[-1], hover_end, 0.001),
-                interpolate_poses(hover_end, T_from),
+                interpolate_poses(T_from, up),
+                interpolate_poses(up, line[0], 0.001),
+                line,
+                interpolate_poses(line[-1], up_end, 0.001),
+                interpolate_poses(up_end, T_from),
             ]
         )
         return _continuous(robot, path @ T_tcp_flange, q_from)
+
+    tilts = [
+        Rotation.from_rotvec(TILT_MARGIN_RAD * np.asarray(axis, dtype=np.float64)).as_matrix()
+        for axis in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0))
+    ]
+
+    def with_margin(T_from: F64, q_from: F64) -> bool:
+        """On one branch with the stroke's tool tilted ±TILT_MARGIN_RAD about x and y too."""
+        return all(on_branch(T_from, q_from, R) is not None for R in tilts)
 
     T_default = robot.fk(default) @ config.T_flange_tcp
     scene = build_scene(config)
@@ -140,6 +165,7 @@ def body_home_q_rad(
         return True
 
     why_not_default = "from the demo's home the approach needs an IK branch change"
+    fallback: tuple[float, ...] | None = None
     q_default = on_branch(T_default, default)
     if q_default is not None and stalls(np.vstack([default, q_default])):
         why_not_default = (
@@ -153,7 +179,15 @@ def body_home_q_rad(
             # a stroke well beside the spine: the arm at the fixed home hides it
             why_not_default = "at the demo's home the arm stands between the camera and the stroke"
         else:
-            return tuple(float(x) for x in default_q_rad)
+            if with_margin(T_default, default):
+                return tuple(float(x) for x in default_q_rad)
+            # on the edge of a branch change: a home with margin is looked for, and this
+            # one kept if there is none (the session then tests the plan's own path)
+            fallback = tuple(float(x) for x in default_q_rad)
+            why_not_default = (
+                f"from the demo's home the approach is within {math.degrees(TILT_MARGIN_RAD):g}° "
+                "of tool tilt of an IK branch change"
+            )
 
     sols, counts = robot.ik_all((hover @ T_tcp_flange)[None])
     branches = sorted(
@@ -176,7 +210,7 @@ def body_home_q_rad(
             q_home = up[-1]
             T_home = robot.fk(q_home) @ config.T_flange_tcp
             q_path = on_branch(T_home, q_home)
-            if q_path is None:
+            if q_path is None or (fallback is not None and not with_margin(T_home, q_home)):
                 return None
             scene.set_joints(data, q_home)
             mujoco.mj_forward(scene.model, data)
@@ -204,6 +238,8 @@ def body_home_q_rad(
                     q_home = passes(np.asarray(q_hover), rise_m, back_m)
                     if q_home is not None:
                         return tuple(float(x) for x in q_home)
+    if fallback is not None:
+        return fallback
     n_default = 1 if why_not_default.startswith("from the demo's home the arm's path") else 0
     stalled = blocked[n_default:]
     if stalled:
