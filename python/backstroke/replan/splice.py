@@ -4,6 +4,10 @@ TCP ceiling, or refused."""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from typing import TypeVar
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -13,9 +17,11 @@ from ..robot import UrArm
 from ..sim.timing import JointLimits, JointTrajectory
 
 __all__ = [
+    "MIN_SHARE",
     "PART_AIM",
     "PART_TRIES",
     "blend_excess",
+    "largest_share",
     "splice",
     "splice_part",
     "splice_within_limits",
@@ -152,13 +158,43 @@ def splice_within_limits(
     )
 
 
-#: Tries of :func:`splice_part` after the whole change: secant steps on the excess, which is
-#: nearly affine in the share taken (a blend's velocity and acceleration are linear in it).
+#: Secant steps :func:`largest_share` takes after the whole change: the excess is nearly
+#: affine in the share taken (a blend's velocity and acceleration are linear in it).
 PART_TRIES = 5
 
-#: The excess :func:`splice_part` aims at: a little inside the limits, so that the secant's
-#: step lands within them.
+#: The excess :func:`largest_share` aims at: a little inside the limits, so that the
+#: secant's step lands within them.
 PART_AIM = 0.98
+
+#: The smallest share :func:`largest_share` takes: less is as good as none.
+MIN_SHARE = 0.1
+
+_T = TypeVar("_T")
+
+
+def largest_share(
+    excess_whole: float, attempt: Callable[[float], tuple[float, _T | None]]
+) -> tuple[float, _T] | None:
+    """The largest share ``f`` of a change whose whole breaks the limits by ``excess_whole``
+    (×, > 1) that keeps them: ``attempt(f)`` → (its excess, its result when the excess is
+    ≤ 1 else None; a NaN excess gives up). Secant steps on the excess (:data:`PART_TRIES`,
+    aiming at :data:`PART_AIM`), each at most 0.9 of the last share tried. → (f, result), or
+    None when no share of at least :data:`MIN_SHARE` is found."""
+    f_prev, e_prev = 1.0, excess_whole
+    f = PART_AIM / excess_whole
+    for _ in range(PART_TRIES):
+        if f < MIN_SHARE:
+            return None
+        e, result = attempt(f)
+        if result is not None:
+            return f, result
+        if not math.isfinite(e):
+            return None
+        slope = (e_prev - e) / (f_prev - f) if f_prev != f else 0.0
+        f_prev, e_prev = f, e
+        f = f - (e - PART_AIM) / slope if slope > 0.0 else 0.5 * f
+        f = min(max(f, 0.0), 0.9 * f_prev)
+    return None
 
 
 def splice_part(
@@ -169,16 +205,15 @@ def splice_part(
     limits: JointLimits,
     max_tcp_speed_mps: float,
     target: JointTrajectory | None = None,
-    min_share: float = 0.1,
 ) -> tuple[JointTrajectory, JointTrajectory, float] | None:
     """When no blend up to ``blend_s`` takes in all of the change ``new − target`` (or
     ``new − old``) within the limits: the largest share ``f`` of it that one blend of
-    ``blend_s`` does take in, found by bisection (:data:`PART_STEPS`). → (spliced
-    trajectory, the partial plan ``target + f·(new − target)`` that the next splice goes on
-    from, ``f``), or None when not even ``min_share`` of it fits (or there is no room for the
-    blend). The partial plan is a convex combination of two trajectories that keep the joint
-    velocity and acceleration limits, so it keeps them too; in position it lies between
-    them, a share ``f`` of the way (to first order in the change, which is millimetres).
+    ``blend_s`` does take in (:func:`largest_share`). → (spliced trajectory, the partial
+    plan ``target + f·(new − target)`` that the next splice goes on from, ``f``), or None
+    when not even :data:`MIN_SHARE` of it fits (or there is no room for the blend). The
+    partial plan is a convex combination of two trajectories that keep the joint velocity
+    and acceleration limits, so it keeps them too; in position it lies between them, a share
+    ``f`` of the way (to first order in the change, which is millimetres).
 
     A share of the change, not all of it: the pad moves towards where the back is as fast as
     the limits let it, instead of staying on the old plan until a frame's change happens to
@@ -189,7 +224,7 @@ def splice_part(
         return None
     vl, al = _limits(limits)
 
-    def attempt(f: float) -> tuple[str, _Motion, _Motion | None, float]:
+    def attempt(f: float) -> tuple[float, tuple[_Motion, _Motion] | None]:
         part: _Motion = (
             np.ascontiguousarray(base[0] + f * (n[0] - base[0])),
             np.ascontiguousarray(base[1] + f * (n[1] - base[1])),
@@ -198,31 +233,19 @@ def splice_part(
         kind, arrays, _s, excess = _core.splice_within_limits(
             o, part, tg, new.dt_s, blend_s, blend_s, robot._kin, vl, al, float(max_tcp_speed_mps)
         )
-        return kind, part, arrays, max(excess)
-
-    kind, whole, arrays, e1 = attempt(1.0)
-    if kind == "spliced" and arrays is not None:  # after all, all of it fits in one blend
-        tags = {**new.tags, "blend_s": float(blend_s), "share": 1.0}
-        return _joined(new, arrays, tags), new, 1.0
-    if kind != "over_limits":  # no room for the blend
-        return None
-    best: tuple[_Motion, _Motion, float] | None = None
-    f_prev, e_prev = 1.0, e1
-    f = PART_AIM / e1
-    for _ in range(PART_TRIES):
-        kind, part, arrays, e = attempt(f)
         if kind == "no_room":
-            return None
-        if kind == "spliced" and arrays is not None:
-            best = (arrays, part, f)
-            break
-        # the excess of the worst sample is nearly affine in the share: the secant's root
-        slope = (e_prev - e) / (f_prev - f) if f_prev != f else 0.0
-        f_prev, e_prev = f, e
-        f = f - (e - PART_AIM) / slope if slope > 0.0 else 0.5 * f
-        f = min(max(f, 0.0), 0.9 * f_prev)
-    if best is None or best[2] < min_share:
+            return math.nan, None
+        return max(excess), (None if arrays is None else (arrays, part))
+
+    e1, whole = attempt(1.0)
+    if whole is not None:  # after all, all of it fits in one blend
+        tags = {**new.tags, "blend_s": float(blend_s), "share": 1.0}
+        return _joined(new, whole[0], tags), new, 1.0
+    if not math.isfinite(e1):  # no room for the blend
         return None
-    arrays, part, f = best
+    got = largest_share(e1, attempt)
+    if got is None:
+        return None
+    f, (arrays, part) = got
     tags = {**new.tags, "blend_s": float(blend_s), "share": f}
     return _joined(new, arrays, tags), _joined(new, part, dict(new.tags)), f

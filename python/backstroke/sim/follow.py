@@ -25,7 +25,7 @@ from scipy.spatial.transform import Rotation
 
 from ..errors import BackstrokeError
 from ..replan.config import ReplanConfig
-from ..replan.splice import PART_AIM, PART_TRIES, blend_excess
+from ..replan.splice import blend_excess, largest_share
 from ..robot import UrArm
 from .timing import JointTrajectory
 
@@ -225,23 +225,19 @@ class FollowedSegment:
         over: float,
     ) -> tuple[JointTrajectory | None, float]:
         """The largest share of the re-aim (shift and turn) that the ramp of ``H`` brings in
-        within the limits, when all of it breaks them by ``over`` (×): secant steps on the
-        excess, nearly affine in the share (:func:`~backstroke.replan.splice.splice_part`
-        does the same for the stroke's splices). → (re-aimed rest, share), or (None, 0)."""
-        f_prev, e_prev = 1.0, over
-        f = PART_AIM / over
-        for _ in range(PART_TRIES):
+        within the limits, when all of it breaks them by ``over`` (×)
+        (:func:`~backstroke.replan.splice.largest_share`, as the stroke's splices do).
+        → (re-aimed rest, share), or (None, 0)."""
+
+        def attempt(f: float) -> tuple[float, JointTrajectory | None]:
             new = shifted_remainder(current, f * shift, now_s, H, robot, f * rotvec)
             if new is None:
-                return None, 0.0
+                return math.nan, None
             e = max(blend_excess(new, H, robot, config.limits, config.max_tcp_speed_mps))
-            if e <= 1.0:
-                return (new, f) if f >= 0.1 else (None, 0.0)
-            slope = (e_prev - e) / (f_prev - f) if f_prev != f else 0.0
-            f_prev, e_prev = f, e
-            f = f - (e - PART_AIM) / slope if slope > 0.0 else 0.5 * f
-            f = min(max(f, 0.0), 0.9 * f_prev)
-        return None, 0.0
+            return e, (new if e <= 1.0 else None)
+
+        got = largest_share(over, attempt)
+        return (None, 0.0) if got is None else (got[1], got[0])
 
     def lagging_s(
         self, now_s: float, current: JointTrajectory | None, config: ReplanConfig
