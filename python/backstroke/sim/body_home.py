@@ -189,6 +189,7 @@ def body_home_q_rad(
                 "of tool tilt of an IK branch change"
             )
 
+    n_default = len(blocked)  # the fixed home's own stall, if it had one, comes first
     sols, counts = robot.ik_all((hover @ T_tcp_flange)[None])
     branches = sorted(
         (sols[0, k] for k in range(int(counts[0]))),
@@ -240,7 +241,6 @@ def body_home_q_rad(
                         return tuple(float(x) for x in q_home)
     if fallback is not None:
         return fallback
-    n_default = 1 if why_not_default.startswith("from the demo's home the arm's path") else 0
     stalled = blocked[n_default:]
     if stalled:
         # the view and the branch allow a home, the camera's housing or the stool do not
