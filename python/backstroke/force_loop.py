@@ -147,7 +147,10 @@ class ForceLoopConfig:
                 f"({self.setpoint_n:g} N)"
             )
         if self.force_ceiling_n >= self.sensor.force_range_n:
-            raise InputError("the force ceiling must be inside the sensor's range")
+            raise InputError(
+                f"the force ceiling ({self.force_ceiling_n:g} N) must be inside the sensor's "
+                f"±{self.sensor.force_range_n:g} N range"
+            )
         if self.offset_limit_m > 0.02:
             raise InputError(f"offset_limit_m must be at most 20 mm, got {self.offset_limit_m}")
         if self.rate_limit_mps > 0.05:

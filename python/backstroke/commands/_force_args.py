@@ -7,6 +7,7 @@ import argparse
 import math
 from typing import Any
 
+from ..errors import InputError
 from ..force_loop import ForceLoopConfig
 from . import _args
 
@@ -34,14 +35,15 @@ def add_force_args(
     )
     ceiling_n = ForceLoopConfig.setpoint_ceiling_n
     if not ceiling:
-        p.set_defaults(force_setpoint_ceiling_n=ceiling_n)
+        p.set_defaults(force_setpoint_ceiling_n=None)
     else:
         g.add_argument(
             "--force-setpoint-ceiling-n",
             type=_args.positive_float,
-            default=ceiling_n,
+            default=None,
             metavar="F",
-            help=f"refuse a set point above this (N, default {ceiling_n:g})",
+            help=f"refuse a set point above this (N, default {ceiling_n:g}, or "
+            f"{_CEILING_RATIO:g} × a stop ceiling below {ForceLoopConfig.force_ceiling_n:g} N)",
         )
     if tissue:
         g.add_argument(
@@ -55,13 +57,41 @@ def add_force_args(
         )
 
 
+#: The default set-point ceiling over the default stop ceiling (5 N of 10 N): the headroom a
+#: lowered stop ceiling keeps when the set-point ceiling is not given.
+_CEILING_RATIO = ForceLoopConfig.setpoint_ceiling_n / ForceLoopConfig.force_ceiling_n
+
+
+def default_setpoint_ceiling_n(force_ceiling_n: float) -> float:
+    """The set-point ceiling when ``--force-setpoint-ceiling-n`` is not given (N): the loop's
+    5 N, or the same share of a stop ceiling lowered below 10 N (``demo --force-limit-n 4``
+    gives 2 N), so that lowering the stop ceiling alone is never refused for the set-point
+    ceiling's default."""
+    return min(ForceLoopConfig.setpoint_ceiling_n, _CEILING_RATIO * force_ceiling_n)
+
+
 def force_loop_config(
     args: argparse.Namespace, *, force_ceiling_n: float = 10.0
 ) -> ForceLoopConfig:
-    """The loop's settings from the flags; a refused set point is an InputError (exit 2)."""
+    """The loop's settings from the flags; a refused set point is an InputError (exit 2)
+    naming the ceiling it is above and where that ceiling came from."""
+    ceiling_n = args.force_setpoint_ceiling_n
+    if ceiling_n is None:
+        ceiling_n = default_setpoint_ceiling_n(force_ceiling_n)
+        if args.force_n > ceiling_n:
+            derived = (
+                f" ({_CEILING_RATIO:g} × the {force_ceiling_n:g} N stop ceiling, "
+                "--force-limit-n; --force-setpoint-ceiling-n sets it)"
+                if ceiling_n < ForceLoopConfig.setpoint_ceiling_n
+                else ""
+            )
+            raise InputError(
+                f"force set point {args.force_n:g} N is above the {ceiling_n:g} N set-point "
+                f"ceiling{derived}; refusing"
+            )
     return ForceLoopConfig(
         setpoint_n=args.force_n,
-        setpoint_ceiling_n=args.force_setpoint_ceiling_n,
+        setpoint_ceiling_n=ceiling_n,
         force_ceiling_n=force_ceiling_n,
     )
 

@@ -169,12 +169,15 @@ def _force_session(args: argparse.Namespace, scene_cfg: Any = None) -> dict[str,
     from ..sim.force_control import ForceControlConfig
     from ..sim.scene import TISSUE_N_PER_M, SceneConfig
 
-    loop = force_loop_config(args, force_ceiling_n=args.force_limit_n)
+    # the loop's settings only matter (and are only checked) when it runs: with force control
+    # off --force-limit-n is the session's own contact-force stop alone
+    on = args.force_control == "on"
+    loop = force_loop_config(args, force_ceiling_n=args.force_limit_n) if on else None
     tissue = args.tissue_n_per_mm
     if tissue is None:
         tissue = 0.0 if args.breathing else TISSUE_N_PER_M / 1000.0
     scene = replace(scene_cfg or SceneConfig(), tissue_stiffness_n_per_m=tissue * 1000.0)
-    fc = ForceControlConfig(loop=loop) if args.force_control == "on" else None
+    fc = ForceControlConfig(loop=loop) if loop is not None else None
     return {"force_control": fc, "scene": scene}
 
 
