@@ -62,3 +62,36 @@ def test_force_control_off_does_not_check_the_loop_it_does_not_run(
     assert "the force ceiling (40 N) must be inside the sensor's ±30 N range" in (
         capsys.readouterr().err
     )
+
+
+# --- a set point the loop cannot reach within its offset bound is said, not left silent -----
+
+
+def test_a_set_point_out_of_the_loops_reach_is_reported() -> None:
+    """Before: ``demo --force-n 5 --tissue-n-per-mm 0.2`` ran the whole stroke with the offset at
+    its +10 mm bound, holding 2.5 N against the 5 N set point, and said nothing but the error
+    figures. Now report.json carries the time at the bound and the demo says why."""
+    import backstroke.sim  # noqa: F401  (headless GL before mujoco)
+    from backstroke.force_loop import ForceLoopConfig
+    from backstroke.sim.force_control import ForceControlConfig
+    from backstroke.sim.force_metrics import force_metrics, offset_bound_note
+    from backstroke.sim.scene import SceneConfig
+    from backstroke.sim.session import SessionConfig, run_session
+    from backstroke.sim.timing import SPEEDS_MPS
+
+    r = run_session(
+        SessionConfig(
+            speed_mps=SPEEDS_MPS["medium"],
+            strokes=1,
+            force_control=ForceControlConfig(loop=ForceLoopConfig(setpoint_n=5.0)),
+            scene=SceneConfig(tissue_stiffness_n_per_m=200.0),
+        )
+    )
+    assert not r.stopped
+    m = force_metrics(r, 5.0)
+    assert m.force_error_mean_n < -1.5  # far short of the set point: the bound holds δ
+    assert m.offset_max_mm == pytest.approx(10.0, abs=0.01)
+    assert m.offset_at_bound_s is not None and m.offset_at_bound_s > 2.0
+    note = offset_bound_note(r, m)
+    assert "offset sat at its +10 mm bound" in note and "against the 5 N set point" in note
+    assert "lower the set point" in note

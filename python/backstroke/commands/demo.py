@@ -194,16 +194,26 @@ def _measured(method: str, result: Any, measure: Any) -> Any:
         raise InputError(f"{method}: {result.stop_reason}; nothing to measure ({e})") from None
 
 
-def _force_report(section: dict[str, Any], result: Any, args: argparse.Namespace) -> None:
-    """Adds the force error against --force-n to a method's report.json section."""
-    from ..sim.force_metrics import force_metrics
+def _force_report(
+    section: dict[str, Any], result: Any, args: argparse.Namespace, label: str = ""
+) -> None:
+    """Adds the force error against --force-n to a method's report.json section; when the
+    loop's offset sat at its bound (the set point out of its reach) says so on stderr."""
+    from ..sim.force_metrics import force_metrics, offset_bound_note
 
-    f = force_metrics(result, args.force_n).to_json()
+    m = force_metrics(result, args.force_n)
+    f = m.to_json()
     section["force_control"] = args.force_control
     section["force_setpoint_n"] = args.force_n
     for k in ("force_error_rms_n", "force_error_max_n", "force_error_mean_n", "contact_lost_s"):
         section.setdefault(k, f[k])
     section["force_dropout_steps"] = f["dropout_steps"]
+    if f["offset_at_bound_s"] is None:
+        return
+    section["force_offset_at_bound_s"] = f["offset_at_bound_s"]
+    note = offset_bound_note(result, m)
+    if note:
+        print(f"{label or 'stroke'}: {note}", file=sys.stderr)
 
 
 def _viewer_available() -> bool:
@@ -350,7 +360,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"wrote {video}", file=sys.stderr)
     doc = report_json(results, metrics, args.seed, speed)
     for method, r in results.items():
-        _measured(method, r, lambda r, d=doc[method]: _force_report(d, r, args))
+        _measured(method, r, lambda r, d=doc[method], m=method: _force_report(d, r, args, m))
     doc.update(body_doc(placement, scene_cfg, None))
     if viz is not None:
         viz.close()
@@ -547,7 +557,7 @@ def _run_breathing(args: argparse.Namespace) -> int:
             doc[m].update(motion_outcome(b))
             continue
         results[m] = b
-        _force_report(doc[m], b.result, args)
+        _force_report(doc[m], b.result, args, m)
         if motion is not None:
             doc[m].update(motion_outcome(b))
         if viz is not None:

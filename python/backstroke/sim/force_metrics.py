@@ -29,13 +29,17 @@ from ..errors import InputError
 from .gap import contact_losses
 from .session import SEGMENTS, SessionResult
 
-__all__ = ["FORCE_SETTLE_S", "ForceMetrics", "force_metrics", "force_samples"]
+__all__ = ["FORCE_SETTLE_S", "ForceMetrics", "force_metrics", "force_samples", "offset_bound_note"]
 
 F64 = NDArray[np.float64]
 #: Time after first touch excluded from the force error (s).
 FORCE_SETTLE_S = 0.3
 #: True force above which the pad touches the back (N).
 TOUCH_N = 0.1
+#: How close to its bound the force loop's offset counts as at the bound (m).
+OFFSET_BOUND_TOL_M = 1e-4
+#: Time at the bound (s) from which :func:`offset_bound_note` speaks: 50 steps, not a blip.
+OFFSET_BOUND_NOTE_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -63,6 +67,11 @@ class ForceMetrics:
     """Force-controlled runs: the loop's filtered reading minus the true force (RMS)."""
     offset_min_mm: float | None
     offset_max_mm: float | None
+    offset_at_bound_s: float | None = None
+    """Force-controlled runs: time of the measured stroke (s) the offset δ sat at its
+    ±``offset_limit_m`` bound (within 0.1 mm): the loop could move the pad no further, so the
+    set point was out of its reach there (the sign of ``offset_max_mm``/``offset_min_mm``
+    says which way)."""
 
     def to_json(self) -> dict[str, object]:
         return asdict(self)
@@ -140,11 +149,15 @@ def force_metrics(result: SessionResult, setpoint_n: float) -> ForceMetrics:
     stroke_idx = np.flatnonzero(log.in_segment("stroke"))
     losses, _ = contact_losses(log.t_s[stroke_idx], log.force_n[stroke_idx])
     fr = result.force
-    sensor_rms = off_min = off_max = None
+    sensor_rms = off_min = off_max = at_bound_s = None
     if fr is not None:
         sensor_rms = float(np.sqrt(np.mean((fr.measured_n[idx] - force) ** 2)))
         off_min = float(fr.offset_m[idx].min() * 1000)
         off_max = float(fr.offset_m[idx].max() * 1000)
+        fc = result.config.force_control
+        if fc is not None:
+            at_bound = np.abs(fr.offset_m[idx]) >= fc.loop.offset_limit_m - OFFSET_BOUND_TOL_M
+            at_bound_s = float(np.count_nonzero(at_bound) * result.config.scene.timestep_s)
     return ForceMetrics(
         setpoint_n=float(setpoint_n),
         force_error_rms_n=float(np.sqrt(np.mean(err**2))),
@@ -159,4 +172,29 @@ def force_metrics(result: SessionResult, setpoint_n: float) -> ForceMetrics:
         sensor_error_rms_n=sensor_rms,
         offset_min_mm=off_min,
         offset_max_mm=off_max,
+        offset_at_bound_s=at_bound_s,
+    )
+
+
+def offset_bound_note(result: SessionResult, m: ForceMetrics) -> str:
+    """One line when the force loop's offset sat at its bound for ``OFFSET_BOUND_NOTE_S`` or
+    more of the measured stroke, so that the set point was not held there ("" otherwise):
+    how long, which way, and the true force it held instead."""
+    fc = result.config.force_control
+    if fc is None or m.offset_at_bound_s is None or m.offset_at_bound_s < OFFSET_BOUND_NOTE_S:
+        return ""
+    inward = abs(m.offset_max_mm or 0.0) >= abs(m.offset_min_mm or 0.0)
+    measured_s = m.samples * result.config.scene.timestep_s
+    share = min(m.offset_at_bound_s / measured_s, 1.0) if measured_s > 0 else 1.0
+    why = (
+        "the pad and the tissue give no more within the bound: lower the set point"
+        if inward
+        else "the plan presses deeper than the set point needs (a calibration error?)"
+    )
+    return (
+        f"the force loop's offset sat at its {'+' if inward else '−'}"
+        f"{fc.loop.offset_limit_m * 1000:g} mm bound for {m.offset_at_bound_s:.2f} s "
+        f"({share:.0%} of the measured stroke): the true force averaged "
+        f"{m.setpoint_n + m.force_error_mean_n:.2f} N against the {m.setpoint_n:g} N set point "
+        f"— {why}"
     )
