@@ -95,3 +95,31 @@ def test_a_set_point_out_of_the_loops_reach_is_reported() -> None:
     note = offset_bound_note(r, m)
     assert "offset sat at its +10 mm bound" in note and "against the 5 N set point" in note
     assert "lower the set point" in note
+
+
+# --- a return the arm's branch cannot follow goes home and back ------------------------------
+
+TURNED_HEAVY_WOMAN = (
+    "anny:gender=0,age=1,muscle=0.2,weight=0.9,height=0.3,proportions=0.3,posture=seated"
+)
+
+
+@pytest.mark.slow
+def test_a_return_across_a_wrist_singularity_goes_home_and_back(tmp_path: object) -> None:
+    """Before: a short, heavy, old woman turned 10° (``--body-yaw-deg 10``) was refused before
+    moving, even for one stroke, which makes no return: "return: … wrist_1_joint would turn
+    0.11 rad at once". At the stroke's end the arm stands near its wrist singularity (wrist 2
+    at −0.17 rad); the hover path back, thinned or whole, and a straight line all cross it.
+    The return now goes by the retreat home, turns the wound wrist back there (2π) and takes
+    the approach: two strokes, no contact lost."""
+    import json
+    from pathlib import Path
+
+    pytest.importorskip("anny")
+    out = Path(str(tmp_path))
+    argv = ["demo", "--method", "surface", "--speed", "medium", "--strokes", "2"]
+    argv += ["--body", TURNED_HEAVY_WOMAN, "--body-yaw-deg", "10", "--out", str(out)]
+    assert main(argv) == 0
+    r = json.loads((out / "report.json").read_text())["surface"]
+    assert r["strokes"] == 2 and not r["stopped"]
+    assert r["theta_error_mean_deg"] < 1.0 and r["contact_lost_s"] == 0.0

@@ -26,6 +26,9 @@ if TYPE_CHECKING:
     from .session import SessionConfig
 
 F64 = NDArray[np.float64]
+#: Joint speed (rad/s, and rad/s² for its ramps) of the turn back at home a return via home
+#: may need (:func:`return_segment`).
+HOME_TURN_SPEED_RAD_S = 1.0
 
 
 def perturb(T: F64, err_m: float, err_rad: float, seed: int) -> F64:
@@ -136,6 +139,80 @@ class SegmentPlanner:
                 )
             q = nxt
         return ""
+
+
+def return_segment(
+    planner: SegmentPlanner,
+    hover: F64,
+    q_from: F64,
+    speed_mps: float,
+    via_home: tuple[JointTrajectory, JointTrajectory],
+) -> JointTrajectory:
+    """The way back from the end of the stroke's hover path ``hover`` (N, 4, 4) to its start,
+    from joints ``q_from``, the first of these the arm's branch can follow:
+
+    1. the hover path backwards, thinned to about 100 poses (every body before: unchanged);
+    2. the whole hover path (a sharply bent back, where the thinned path's corners need a
+       wrist step beyond the IK bound or an acceleration beyond the limits);
+    3. one straight line with a slerped orientation (the replanned session's return);
+    4. home and back: ``via_home`` = (the retreat from the hover's end to home, the approach
+       from home to the hover's start), both already planned and checked for the session.
+       Where the arm's branch crosses a wrist singularity between the two hovers (a turned
+       body: wrist 2 near 0 at the stroke's end), the first three turn a wrist past the IK's
+       step bound; the session was refused for a return that a single stroke never makes.
+       Where the way round the stroke wound a joint by a whole turn (the retreat reaches
+       the home pose with a wrist 2π from the home joints), it is turned back at home, at
+       ``HOME_TURN_SPEED_RAD_S``, before the approach.
+
+    The session's clearance check covers whichever is taken."""
+    thinned = hover[::-1][:: max(1, len(hover) // 100)]
+    if not np.allclose(thinned[-1], hover[0]):
+        thinned = np.concatenate([thinned, hover[:1]])
+    for path in (thinned, hover[::-1], interpolate_poses(hover[-1], hover[0])):
+        try:
+            return planner.segment(path, q_from, speed_mps, 0.2, "return")
+        except SafetyError:
+            continue
+    retreat, approach = via_home
+    if float(np.max(np.abs(retreat.q_rad[0] - q_from))) > 1e-3:
+        raise SafetyError("return: the retreat does not start where the lift ends; refusing")
+    legs = [retreat]
+    turn = approach.q_rad[0] - retreat.q_rad[-1]
+    if float(np.max(np.abs(turn))) > 1e-3:
+        # the way round the stroke wound a joint (a whole turn of a wrist past its
+        # singularity): at home, away from the person, turn it back before the approach
+        k = max(2, int(math.ceil(float(np.max(np.abs(turn))) / 0.01)) + 1)
+        s = np.linspace(0.0, 1.0, k)[:, None]
+        q = retreat.q_rad[-1] + s * turn
+        p = np.concatenate([[0.0], np.cumsum(np.max(np.abs(np.diff(q, axis=0)), axis=1))])
+        legs.append(
+            time_parametrise(
+                q,
+                p,
+                HOME_TURN_SPEED_RAD_S,
+                acceleration=HOME_TURN_SPEED_RAD_S,
+                dt_s=retreat.dt_s,
+                limits=planner.cfg.limits,
+                label="return",
+            )
+        )
+    legs.append(approach)
+    p_parts, end = [legs[0].p], float(legs[0].p[-1])
+    for g in legs[1:]:
+        p_parts.append(g.p[1:] + end)
+        end += float(g.p[-1])
+    return JointTrajectory(
+        0.0,
+        retreat.dt_s,
+        np.vstack([legs[0].q_rad, *(g.q_rad[1:] for g in legs[1:])]),
+        np.vstack([legs[0].qd_rad_s, *(g.qd_rad_s[1:] for g in legs[1:])]),
+        np.vstack([legs[0].qdd_rad_s2, *(g.qdd_rad_s2[1:] for g in legs[1:])]),
+        np.concatenate(p_parts),
+        np.concatenate([legs[0].cruise, *(g.cruise[1:] for g in legs[1:])]),
+        "return",
+        min(g.speed_scale for g in legs),
+        tags={"via_home": 1.0, "home_turn_rad": float(np.max(np.abs(turn)))},
+    )
 
 
 def snap_end(traj: JointTrajectory, q_end: F64) -> JointTrajectory:

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError, SafetyError
+from ..errors import InputError
 from ..force_loop import ForceFault
 from ..plan import METHODS, StrokePlan, plan_stroke
 from ..still import DEFAULT_MAX_MOTION_M, DEFAULT_PLAN_FRAMES, PlanDepth
@@ -38,6 +38,7 @@ from .segments import (
     interpolate_poses,
     lifted,
     perturb,
+    return_segment,
     snap_end,
     start_retreat,
 )
@@ -350,23 +351,11 @@ def run_session(
         0.1,
         "lift",
     )
-    back_path = hover[::-1][:: max(1, len(hover) // 100)]
-    back_path = (
-        np.concatenate([back_path, hover[:1]])
-        if not np.allclose(back_path[-1], hover[0])
-        else back_path
-    )
-    try:
-        ret = planner.segment(back_path, lift.q_rad[-1], cfg.travel_speed_mps, 0.2, "return")
-    except SafetyError:
-        # Where the hover path turns fast (a sharply bent back: the pad's normal swings), the
-        # thinned path's corners need a wrist step beyond the IK bound or an acceleration
-        # beyond the limits; the whole hover path, slower if the limits say so, does not.
-        ret = planner.segment(hover[::-1], lift.q_rad[-1], cfg.travel_speed_mps, 0.2, "return")
-    ret = snap_end(ret, q_hover)
     retreat = planner.segment(
         interpolate_poses(hover[-1], T_home), lift.q_rad[-1], cfg.travel_speed_mps, 0.2, "retreat"
     )
+    ret = return_segment(planner, hover, lift.q_rad[-1], cfg.travel_speed_mps, (retreat, approach))
+    ret = snap_end(ret, q_hover)
 
     cycle = descend.duration_s + stroke.duration_s + lift.duration_s
     n_strokes = cfg.strokes or max(1, int((cfg.duration_s + 1e-9) // (cycle + ret.duration_s)) or 1)
