@@ -313,12 +313,38 @@ def stroke_trajectory(
 ) -> ExportedTrajectory:
     """:func:`time_stroke`, validated at the servo rate, as an :class:`ExportedTrajectory`
     (every 2 ms sample, or ``rate_hz`` points per second)."""
+    from .ur.path_check import check_follows_path
     from .ur.validate import StreamLimits, validate_stream
 
     lim = limits or StreamLimits()
     traj = time_stroke(plan, robot, seed_rad, speed_mps, limits=lim)
     validate_stream(traj.q_rad, traj.dt_s, robot, lim).raise_if_violated()
-    return ExportedTrajectory.from_joint_trajectory(traj, robot.joint_names, rate_hz)
+    positions = np.asarray(plan.positions)
+    check_follows_path(
+        robot,
+        traj.q_rad,
+        traj.p,
+        positions,
+        "between the plan's waypoints",
+        "they lie too far apart; plan with a finer step_m",
+    )
+    out = ExportedTrajectory.from_joint_trajectory(traj, robot.joint_names, rate_hz)
+    if len(out) < len(traj):
+        # what a controller makes of the thinned points: 0.1 points/s left 3 points that
+        # swung the TCP 44 mm off the stroke between them
+        back = out.to_joint_trajectory(dt_s=traj.dt_s)
+        n = min(len(back), len(traj))
+        rate = 1.0 / (float(out.time_s[1] - out.time_s[0]))
+        check_follows_path(
+            robot,
+            back.q_rad[:n],
+            traj.p[:n],
+            positions,
+            f"between the export's points ({rate:.3g} per second, interpolated as a joint "
+            "trajectory controller does)",
+            "give a higher rate (--trajectory-rate-hz)",
+        )
+    return out
 
 
 def validate_export(traj: ExportedTrajectory, robot: UrArm, limits: Any = None) -> None:

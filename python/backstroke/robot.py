@@ -12,6 +12,7 @@ base joint first. The TCP is ``T_flange_tcp`` (identity: the flange itself).
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -70,12 +71,19 @@ def _origin(joint: Any) -> NDArray[np.float64]:
 def _read_chain(path: Path, base_link: str, flange_link: str) -> _Chain:
     import yourdfpy
 
+    # yourdfpy logs a file it cannot parse at ERROR ("Start tag expected …", "Using different
+    # parsing approach.") before raising: two stray lines on stderr above the refusal.
+    log = logging.getLogger("yourdfpy")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
     try:
         urdf = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False)
     except (OSError, ValueError) as e:
         raise InputError(f"cannot read URDF {str(path)!r}: {e}") from None
     except Exception as e:  # lxml's parse errors
         raise InputError(f"cannot parse URDF {str(path)!r}: {type(e).__name__}: {e}") from None
+    finally:
+        log.setLevel(level)
     links = {link.name for link in urdf.robot.links}
     for which, name in (("base_link", base_link), ("flange_link", flange_link)):
         if name not in links:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
@@ -47,10 +48,29 @@ def open_view(args: argparse.Namespace, command: str) -> Any:
             "--rerun spawns a viewer and needs a display (DISPLAY is not set); use "
             "--rerun-save FILE.rrd and open the file where there is one"
         )
-    if args.rerun_save and not str(args.rerun_save).endswith(".rrd"):
-        raise InputError(f"--rerun-save needs a .rrd file name, got {args.rerun_save!r}")
+    if args.rerun_save:
+        check_writable(args.rerun_save)
     from ..viz import RerunView
 
-    return RerunView(
-        f"backstroke_{command}", spawn=args.rerun, save=args.rerun_save, rate_hz=args.rerun_hz
-    )
+    try:
+        return RerunView(
+            f"backstroke_{command}", spawn=args.rerun, save=args.rerun_save, rate_hz=args.rerun_hz
+        )
+    except RuntimeError as e:  # rerun's file sink, e.g. a file system that refuses it
+        raise InputError(f"--rerun-save {args.rerun_save!r}: cannot write it ({e})") from None
+
+
+def check_writable(path: str) -> None:
+    """Refuses (one line, before any work) a ``--rerun-save`` name that is not ``.rrd`` or
+    that cannot be created: its folder missing, not a folder or not writable, or the name a
+    folder. rerun's file sink raised a RuntimeError for these (exit 3, "internal error")."""
+    if not str(path).endswith(".rrd"):
+        raise InputError(f"--rerun-save needs a .rrd file name, got {path!r}")
+    target = Path(path)
+    folder = target.parent
+    if target.is_dir():
+        raise InputError(f"--rerun-save {path!r} is a folder; give a FILE.rrd name")
+    if not folder.is_dir():
+        raise InputError(f"--rerun-save {path!r}: the folder {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise InputError(f"--rerun-save {path!r}: not writable here")

@@ -184,7 +184,7 @@ def add_parser(sub: Any) -> None:
     from . import _viz_args
 
     _viz_args.add(p)
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, planner_defaults={d: p.get_default(d) for d in METHOD_FLAGS})
 
 
 def _inputs(
@@ -280,7 +280,32 @@ def _extrinsics(args: argparse.Namespace) -> Any:
     return None
 
 
+#: The flags that set one method's planner only, each with the methods it applies to: a value
+#: other than the default with another method had no effect and was not said (``--band 3``
+#: with the surface, ``--pad-mm 20`` with the cubic), as ``--via`` with the cubic is refused.
+METHOD_FLAGS = {
+    "pad_mm": ("surface",),
+    "min_bend_mm": ("surface",),
+    "edge_mm": ("surface",),
+    "max_noise_mm": ("surface",),
+    "lateral": ("cubic", "linear"),
+    "band": ("cubic", "linear"),
+}
+
+
+def check_method_flags(args: argparse.Namespace, parser_defaults: dict[str, Any]) -> None:
+    """Refuses a planner setting changed from its default for a method that does not use it."""
+    for dest, methods in METHOD_FLAGS.items():
+        if args.method not in methods and getattr(args, dest) != parser_defaults[dest]:
+            flag = "--" + dest.replace("_", "-")
+            raise InputError(
+                f"{flag} applies to --method {'/'.join(methods)} only, not {args.method!r}; "
+                f"drop it or choose that method"
+            )
+
+
 def make_plan(args: argparse.Namespace) -> StrokePlan:
+    check_method_flags(args, args.planner_defaults)
     depth, intrinsics, start, end = _inputs(args)
     T = _extrinsics(args)
     return plan_stroke(

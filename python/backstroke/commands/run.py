@@ -15,8 +15,8 @@ from ._force_args import add_force_args, force_loop_config, force_settings_lines
 if TYPE_CHECKING:
     from ..ur.plan_file import JointPlan
 
-#: Largest TCP acceleration along the stroke (m/s²), as the simulated session strokes
-#: (``SessionConfig.stroke_acceleration_mps2``).
+#: Longest --ramp-s (s): a ramp is sampled at 500 Hz, and 1e9 s asked for 7 TiB.
+MAX_RAMP_S = 60.0
 
 
 def add_parser(sub: Any) -> None:
@@ -50,10 +50,10 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument(
         "--ramp-s",
-        type=_args.non_negative_float,
+        type=_args.float_in(0.0, MAX_RAMP_S, "s"),
         default=0.3,
         help="shortest speed ramp at start and end (s), default 0.3 as in the simulation; "
-        "longer when --accel needs it",
+        f"longer when --accel needs it; at most {MAX_RAMP_S:g}",
     )
     p.add_argument(
         "--accel",
@@ -130,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
     from ..robot import UR3e, UrArm
     from ..sim.timing import SERVO_RATE_HZ, STROKE_ACCELERATION_MPS2, time_parametrise
     from ..ur import ServoConfig, StreamLimits, execute_trajectory, validate_stream
+    from ..ur.path_check import check_follows_path
     from ..ur.plan_file import load_joint_plan
 
     servo = ServoConfig(lookahead_s=args.lookahead_s, gain=args.gain)
@@ -140,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
     tcp = _tcp(args, plan)
     robot = UrArm.from_urdf(args.urdf, tcp=tcp) if args.urdf else UR3e(tcp=tcp)
     plan.check_fk(robot, args.plan)
+    plan.check_steps(args.plan)
     joints, positions = plan.joints_rad, plan.positions_m
     speed = _speed(args.speed)
     traj = time_parametrise(
@@ -151,6 +153,14 @@ def run(args: argparse.Namespace) -> int:
         limits=limits.joint_limits(robot),
         min_ramp_s=args.ramp_s,
         label="stroke",
+    )
+    check_follows_path(
+        robot,
+        traj.q_rad,
+        traj.p,
+        positions,
+        f"plan {args.plan!r}: between its waypoints",
+        "they lie too far apart; re-plan with a finer --step-mm",
     )
     force_on = args.force_control == "on"
     loop = force_loop_config(args)  # a refused set point stops here, before anything else

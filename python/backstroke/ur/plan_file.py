@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from ..errors import InputError
 from ..frames import MAX_TCP_OFFSET_M, check_rigid
-from ..robot import UrArm
+from ..robot import DEFAULT_MAX_STEP_RAD, UrArm
 
 __all__ = ["FK_TOLERANCE_M", "FK_TOLERANCE_RAD", "JointPlan", "load_joint_plan"]
 
@@ -76,6 +76,23 @@ class JointPlan:
     """(N, 4, 4) TCP poses in the robot base frame, if the file has them."""
     T_flange_tcp: F64 | None
     """(4, 4) the TCP the joints were solved for, if the file records it."""
+
+    def check_steps(self, path: str) -> None:
+        """Raises :class:`InputError` when a joint turns more than
+        :data:`~backstroke.robot.DEFAULT_MAX_STEP_RAD` between consecutive waypoints — the
+        bound ``ik_path`` solves every plan within: beyond it the joints are not one
+        continuous branch (a thinned or spliced file), and the arm's motion between the two
+        waypoints is nothing the plan describes."""
+        step = np.abs(np.diff(self.joints_rad, axis=0))
+        over = step > DEFAULT_MAX_STEP_RAD + 1e-9
+        if over.any():
+            k, j = (int(x) for x in np.argwhere(over)[0])
+            raise InputError(
+                f"plan {path!r}: joint {j} turns {step[k, j]:.3g} rad from joints[{k}] to "
+                f"joints[{k + 1}] (at most {DEFAULT_MAX_STEP_RAD:g} rad between waypoints, as "
+                "`backstroke plan --ik` solves them): the joint path is not continuous; "
+                "re-plan with --ik (and the default --step-mm)"
+            )
 
     def check_fk(self, robot: UrArm, path: str) -> None:
         """Raises :class:`InputError` unless the positions (and poses) are the FK of the joints
