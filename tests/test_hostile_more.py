@@ -200,3 +200,31 @@ def test_cli_export_at_a_tenth_of_a_point_per_second_is_refused(
     argv = ["plan", "--sample", "--ik", "--trajectory", str(out), "--trajectory-rate-hz", "0.1"]
     _refused(capsys, argv, "the TCP would leave the planned path by")
     assert not out.exists()
+
+
+@pytest.mark.parametrize(("field", "value"), [("ppx", -10.0), ("ppx", 5000.0), ("ppy", 481.0)])
+def test_a_principal_point_outside_the_image_is_refused(
+    sample: backstroke.Sample, field: str, value: float
+) -> None:
+    # ppx = -10 planned a stroke (every viewing ray askew); 5000 was refused for a wrong reason
+    d = dict(sample.intrinsics.to_dict(), **{field: value})
+    with pytest.raises(backstroke.InputError, match=f"{field} = {value:g} px lies outside"):
+        backstroke.Intrinsics.from_dict(d)
+    edge = dict(sample.intrinsics.to_dict(), ppx=0.0, ppy=float(sample.intrinsics.height))
+    assert backstroke.Intrinsics.from_dict(edge).ppy == sample.intrinsics.height
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "p.json", "--dry-run", "--force-n", "3"],  # run's force control is off
+        ["run", "p.json", "--force-control", "off", "--force-setpoint-ceiling-n", "4"],
+        ["demo", "--force-control", "off", "--force-n", "3"],
+        ["population", "--bodies", "1", "--out", "o", "--force-control", "off", "--force-n", "3"],
+    ],
+)
+def test_a_force_set_point_without_force_control_is_refused(
+    argv: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the stroke ran position-only and nothing said the 3 N asked for was not held
+    _refused(capsys, argv, "applies with --force-control on only")

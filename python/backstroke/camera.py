@@ -79,6 +79,16 @@ class Intrinsics:
             value = getattr(self, name)
             if not _is_real(value) or not math.isfinite(value):
                 raise InputError(f"intrinsics: {name} must be a finite number, got {short(value)}")
+            # A principal point outside the frame is no camera's: intrinsics of another
+            # resolution, or fields mixed up. ppx = -10 planned (every ray 434 px askew) and
+            # ppx = 5000 was refused as "the viewing ray … does not meet the surface".
+            size = self.width if name == "ppx" else self.height
+            if not 0.0 <= value <= size:
+                side = "width" if name == "ppx" else "height"
+                raise InputError(
+                    f"intrinsics: {name} = {value:g} px lies outside the image (0..{size} px, "
+                    f"its {side}): are these the intrinsics of this stream's resolution?"
+                )
         if self.model not in DISTORTION_MODELS:
             raise InputError(
                 f"intrinsics: unknown distortion model {self.model!r}; "

@@ -7,8 +7,12 @@ import argparse
 import math
 from typing import Any
 
+from ..errors import InputError
 from ..force_loop import ForceLoopConfig
 from . import _args
+
+#: ``--force-n``'s default (N).
+FORCE_N_DEFAULT = 2.0
 
 
 def add_force_args(
@@ -28,9 +32,9 @@ def add_force_args(
     g.add_argument(
         "--force-n",
         type=_args.positive_float,
-        default=2.0,
+        default=FORCE_N_DEFAULT,
         metavar="F",
-        help="pressing force to hold along the normal (N, default 2.0)",
+        help=f"pressing force to hold along the normal (N, default {FORCE_N_DEFAULT:g})",
     )
     ceiling_n = ForceLoopConfig.setpoint_ceiling_n
     if not ceiling:
@@ -58,7 +62,27 @@ def add_force_args(
 def force_loop_config(
     args: argparse.Namespace, *, force_ceiling_n: float = 10.0
 ) -> ForceLoopConfig:
-    """The loop's settings from the flags; a refused set point is an InputError (exit 2)."""
+    """The loop's settings from the flags; a refused set point is an InputError (exit 2), and
+    so is a set point changed with ``--force-control off`` (no loop reads it: the stroke ran
+    position-only and nothing said the 3 N asked for was not held)."""
+    if getattr(args, "force_control", "on") == "off":
+        changed = [
+            flag
+            for flag, dest, default in (
+                ("--force-n", "force_n", FORCE_N_DEFAULT),
+                (
+                    "--force-setpoint-ceiling-n",
+                    "force_setpoint_ceiling_n",
+                    ForceLoopConfig.setpoint_ceiling_n,
+                ),
+            )
+            if getattr(args, dest, default) != default
+        ]
+        if changed:
+            raise InputError(
+                f"{'/'.join(changed)} applies with --force-control on only; drop it or turn "
+                "force control on"
+            )
     return ForceLoopConfig(
         setpoint_n=args.force_n,
         setpoint_ceiling_n=args.force_setpoint_ceiling_n,

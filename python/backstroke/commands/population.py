@@ -121,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
     from ..population.executors import Executor, LocalExecutor, RayExecutor
     from ..population.sweep import SweepConfig, methods_arg, run_sweep, speeds_arg
 
+    loop = force_loop_config(args)  # a refused or unused set point stops here
     cfg = SweepConfig(
         bodies=args.bodies,
         seed=args.seed,
@@ -132,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
         mannequin=args.mannequin,
         cache_meshes=args.cache_meshes,
         subdivisions=args.subdivisions,
-        force_n=force_loop_config(args).setpoint_n if args.force_control == "on" else None,
+        force_n=loop.setpoint_n if args.force_control == "on" else None,
     )
     executor: Executor = (
         RayExecutor(args.ray, workers=args.workers) if args.ray else LocalExecutor(args.workers)

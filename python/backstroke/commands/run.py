@@ -137,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
     limits = StreamLimits(
         max_joint_accel_rad_s2=args.max_joint_accel, max_tcp_speed_mps=args.max_tcp_speed
     )
+    loop = force_loop_config(args)  # a refused set point stops here, before anything else
     plan = load_joint_plan(args.plan)
     tcp = _tcp(args, plan)
     robot = UrArm.from_urdf(args.urdf, tcp=tcp) if args.urdf else UR3e(tcp=tcp)
@@ -163,7 +164,6 @@ def run(args: argparse.Namespace) -> int:
         "they lie too far apart; re-plan with a finer --step-mm",
     )
     force_on = args.force_control == "on"
-    loop = force_loop_config(args)  # a refused set point stops here, before anything else
     if force_on:
         return _run_force(args, robot, traj, limits, servo, loop)
     if args.dry_run:
