@@ -228,3 +228,31 @@ def test_a_force_set_point_without_force_control_is_refused(
 ) -> None:
     # the stroke ran position-only and nothing said the 3 N asked for was not held
     _refused(capsys, argv, "applies with --force-control on only")
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        ({"time_from_start": {"sec": 10**30, "nanosec": 0}}, "sec must be a whole number in"),
+        ({"time_from_start": {"sec": 0.5, "nanosec": 0}}, "got 0.5"),  # was cut to 0
+        ({"time_from_start": {"sec": 1, "nanosec": 10**9}}, "nanosec must be"),
+        ({"positions": [True] * 6}, "positions must be a list of numbers"),  # was 1 rad
+        ({"positions": ["1e-05"] * 6}, "positions must be a list of numbers"),  # YAML 1.1 text
+    ],
+)
+def test_a_read_trajectory_holds_plain_whole_stamps_and_numbers(
+    tmp_path: Path, edit: dict[str, Any], match: str
+) -> None:
+    from backstroke.export import read_trajectory
+
+    names = list(UR3e().joint_names)
+    points = [
+        {"positions": [0.1 * k] * 6, "time_from_start": {"sec": k, "nanosec": 0}} for k in range(5)
+    ]
+    msg = {"joint_names": names, "points": points}
+    (tmp_path / "ok.json").write_text(json.dumps(msg))
+    assert len(read_trajectory(tmp_path / "ok.json")) == 5
+    points[3] = dict(points[3], **edit)
+    (tmp_path / "bad.json").write_text(json.dumps(msg))
+    with pytest.raises(backstroke.InputError, match=match):
+        read_trajectory(tmp_path / "bad.json")

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._arrays import short
 from .errors import InputError, SafetyError
 from .plan import StrokePlan
 from .robot import UrArm
@@ -190,18 +191,15 @@ class ExportedTrajectory:
         try:
             names = tuple(str(n) for n in msg["joint_names"])
             pts = msg["points"]
-            ns = [
-                int(p["time_from_start"]["sec"]) * _NS_PER_S + int(p["time_from_start"]["nanosec"])
-                for p in pts
-            ]
-            q = np.array([p["positions"] for p in pts], dtype=np.float64)
+            ns = [_stamp_ns(p["time_from_start"], k) for k, p in enumerate(pts)]
+            q = _rows("positions", [p["positions"] for p in pts])
             fields = []
             for key in ("velocities", "accelerations"):
                 rows = [p.get(key) or [] for p in pts]
-                fields.append(
-                    None if all(len(r) == 0 for r in rows) else np.array(rows, dtype=np.float64)
-                )
+                fields.append(None if all(len(r) == 0 for r in rows) else _rows(key, rows))
             frame = str((msg.get("header") or {}).get("frame_id", "base"))
+        except InputError as e:
+            raise InputError(f"{source}: {e}") from None
         except (KeyError, TypeError, ValueError) as e:
             raise InputError(
                 f"{source}: not a trajectory_msgs/JointTrajectory ({type(e).__name__}: {e})"
@@ -243,6 +241,37 @@ class ExportedTrajectory:
             np.zeros(n, bool),
             "stroke",
         )
+
+
+#: Latest point a read trajectory may hold (s): a day; a stroke takes seconds.
+MAX_TIME_FROM_START_S = 86_400
+
+
+def _stamp_ns(stamp: Any, k: int) -> int:
+    """A ``builtin_interfaces/Duration`` (``sec``, ``nanosec``: whole numbers, 0 <= nanosec <
+    1e9, 0 <= sec <= a day) in ns. ``sec: 0.5`` was cut to 0 and ``sec: 1e30`` raised an
+    OverflowError."""
+    parts = []
+    for key, hi in (("sec", MAX_TIME_FROM_START_S), ("nanosec", _NS_PER_S - 1)):
+        v = stamp[key]
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= hi:
+            raise InputError(
+                f"points[{k}].time_from_start.{key} must be a whole number in 0..{hi}, "
+                f"got {short(v)}"
+            )
+        parts.append(v)
+    return parts[0] * _NS_PER_S + parts[1]
+
+
+def _rows(key: str, rows: list[Any]) -> F64:
+    """Each point's ``key`` as a row of plain numbers (no booleans, no text): ``positions:
+    [true, …]`` was read as 1 rad."""
+    for k, r in enumerate(rows):
+        if not isinstance(r, list | tuple) or not all(
+            isinstance(x, int | float) and not isinstance(x, bool) for x in r
+        ):
+            raise InputError(f"points[{k}].{key} must be a list of numbers, got {short(r)}")
+    return np.array(rows, dtype=np.float64)
 
 
 def _quintic_hermite(t: F64, q: F64, v: F64, a: F64, ts: F64) -> tuple[F64, F64, F64]:
