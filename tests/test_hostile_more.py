@@ -256,3 +256,13 @@ def test_a_read_trajectory_holds_plain_whole_stamps_and_numbers(
     (tmp_path / "bad.json").write_text(json.dumps(msg))
     with pytest.raises(backstroke.InputError, match=match):
         read_trajectory(tmp_path / "bad.json")
+
+
+def test_a_refused_plan_leaves_no_recording_behind(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("rerun")
+    rrd = tmp_path / "refused.rrd"
+    argv = ["plan", "--sample", "--end", "456,460", "--rerun-save", str(rrd)]
+    _refused(capsys, argv, "beyond the last valid depth sample")
+    assert not rrd.exists()  # a 3 kB recording of nothing was left, as if written

@@ -10,7 +10,7 @@ from typing import Any
 
 from ..camera import Intrinsics, load_intrinsics
 from ..depth_io import load_depth
-from ..errors import InputError
+from ..errors import BackstrokeError, InputError
 from ..frames import MAX_CAMERA_DISTANCE_M, MAX_TCP_OFFSET_M, load_transform
 from ..plan import (
     DEFAULT_EDGE_MARGIN_M,
@@ -365,7 +365,20 @@ def make_arm(args: argparse.Namespace) -> UrArm | None:
 def run(args: argparse.Namespace) -> int:
     from . import _viz_args
 
+    existed = bool(args.rerun_save) and Path(args.rerun_save).exists()
     viz = _viz_args.open_view(args, "plan")  # refuses before any work when it cannot
+    try:
+        return _run(args, viz)
+    except BackstrokeError:
+        # a refused plan left a 3 kB recording of nothing behind, as if it had been written
+        if viz is not None:
+            viz.close()
+            if args.rerun_save and not existed:
+                Path(args.rerun_save).unlink(missing_ok=True)
+        raise
+
+
+def _run(args: argparse.Namespace, viz: Any) -> int:
     arm = make_arm(args)
     speed = None
     if args.trajectory:
