@@ -266,3 +266,19 @@ def test_a_refused_plan_leaves_no_recording_behind(
     argv = ["plan", "--sample", "--end", "456,460", "--rerun-save", str(rrd)]
     _refused(capsys, argv, "beyond the last valid depth sample")
     assert not rrd.exists()  # a 3 kB recording of nothing was left, as if written
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--bodies", str(10**11)], "--bodies must be in 0..100,000"),  # ran for ever
+        (["--bodies", "2", "--methods", "surface,cubic,surface"], "'surface' is listed twice"),
+        (["--bodies", "2", "--speeds", "slow,slow"], "speed 'slow' is listed twice"),
+    ],
+)
+def test_a_population_sweep_is_bounded_and_lists_each_method_once(
+    tmp_path: Path, extra: list[str], match: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "o"
+    _refused(capsys, ["population", *extra, "--geometric", "--out", str(out)], match)
+    assert not out.exists()

@@ -25,6 +25,11 @@ from .store import SweepStore
 __all__ = ["SweepConfig", "SweepRun", "run_sweep"]
 
 
+#: Most bodies one sweep draws: drawing takes 0.12 ms a body, and --bodies 10**11 ran for
+#: ever before the first body was measured.
+MAX_BODIES = 100_000
+
+
 @dataclass(frozen=True)
 class SweepConfig:
     """What a sweep measures."""
@@ -52,10 +57,17 @@ class SweepConfig:
     Unused in geometric mode."""
 
     def __post_init__(self) -> None:
-        if self.bodies < 0:
-            raise InputError(f"--bodies must be >= 0, got {self.bodies}")
+        if not 0 <= self.bodies <= MAX_BODIES:
+            raise InputError(
+                f"--bodies must be in 0..{MAX_BODIES:,}, got {self.bodies:,} (a sweep draws "
+                "every body up front; grow it in steps, the rows already run are kept)"
+            )
         if not self.methods:
             raise InputError("no method to run")
+        for what, names in (("method", self.methods), ("speed", self.speeds)):
+            twice = sorted({n for n in names if list(names).count(n) > 1})
+            if twice:
+                raise InputError(f"{what} {twice[0]!r} is listed twice; list each once")
         for m in self.methods:
             if m not in METHODS:
                 raise InputError(f"unknown method {m!r}; this build has {', '.join(METHODS)}")
