@@ -282,3 +282,13 @@ def test_a_population_sweep_is_bounded_and_lists_each_method_once(
     out = tmp_path / "o"
     _refused(capsys, ["population", *extra, "--geometric", "--out", str(out)], match)
     assert not out.exists()
+
+
+def test_a_plan_file_without_a_frame_says_so(
+    tmp_path: Path, plan_doc: dict[str, Any], capsys: pytest.CaptureFixture[str]
+) -> None:
+    doc = dict(plan_doc)
+    doc.pop("frame")
+    (tmp_path / "p.json").write_text(json.dumps(doc))
+    # it read "is in the None frame"
+    _refused(capsys, ["run", str(tmp_path / "p.json"), "--dry-run"], "names no 'frame'")

@@ -150,6 +150,11 @@ def load_joint_plan(path: str) -> JointPlan:
         raise InputError(f"plan {path!r} is not usable JSON: {e}") from None
     if not isinstance(doc, dict):
         raise InputError(f"plan {path!r}: expected a JSON object")
+    if "frame" not in doc:
+        raise InputError(
+            f"plan {path!r} names no 'frame'; `backstroke plan --extrinsics T.json --ik` writes "
+            '"frame": "robot" with the joints'
+        )
     if doc.get("frame") != "robot":
         raise InputError(
             f"plan {path!r} is in the {doc.get('frame')!r} frame; plan with "
