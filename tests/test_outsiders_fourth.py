@@ -115,7 +115,6 @@ def test_a_return_across_a_wrist_singularity_goes_home_and_back(tmp_path: object
     import json
     from pathlib import Path
 
-    pytest.importorskip("anny")
     out = Path(str(tmp_path))
     argv = ["demo", "--method", "surface", "--speed", "medium", "--strokes", "2"]
     argv += ["--body", TURNED_HEAVY_WOMAN, "--body-yaw-deg", "10", "--out", str(out)]

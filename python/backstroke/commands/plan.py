@@ -10,7 +10,7 @@ from typing import Any
 
 from ..camera import Intrinsics, load_intrinsics
 from ..depth_io import load_depth
-from ..errors import InputError
+from ..errors import BackstrokeError, InputError
 from ..frames import MAX_CAMERA_DISTANCE_M, MAX_TCP_OFFSET_M, load_transform
 from ..plan import (
     DEFAULT_EDGE_MARGIN_M,
@@ -184,7 +184,7 @@ def add_parser(sub: Any) -> None:
     from . import _viz_args
 
     _viz_args.add(p)
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, planner_defaults={d: p.get_default(d) for d in METHOD_FLAGS})
 
 
 def _inputs(
@@ -280,7 +280,32 @@ def _extrinsics(args: argparse.Namespace) -> Any:
     return None
 
 
+#: The flags that set one method's planner only, each with the methods it applies to: a value
+#: other than the default with another method had no effect and was not said (``--band 3``
+#: with the surface, ``--pad-mm 20`` with the cubic), as ``--via`` with the cubic is refused.
+METHOD_FLAGS = {
+    "pad_mm": ("surface",),
+    "min_bend_mm": ("surface",),
+    "edge_mm": ("surface",),
+    "max_noise_mm": ("surface",),
+    "lateral": ("cubic", "linear"),
+    "band": ("cubic", "linear"),
+}
+
+
+def check_method_flags(args: argparse.Namespace, parser_defaults: dict[str, Any]) -> None:
+    """Refuses a planner setting changed from its default for a method that does not use it."""
+    for dest, methods in METHOD_FLAGS.items():
+        if args.method not in methods and getattr(args, dest) != parser_defaults[dest]:
+            flag = "--" + dest.replace("_", "-")
+            raise InputError(
+                f"{flag} applies to --method {'/'.join(methods)} only, not {args.method!r}; "
+                f"drop it or choose that method"
+            )
+
+
 def make_plan(args: argparse.Namespace) -> StrokePlan:
+    check_method_flags(args, args.planner_defaults)
     depth, intrinsics, start, end = _inputs(args)
     T = _extrinsics(args)
     return plan_stroke(
@@ -340,7 +365,20 @@ def make_arm(args: argparse.Namespace) -> UrArm | None:
 def run(args: argparse.Namespace) -> int:
     from . import _viz_args
 
+    existed = bool(args.rerun_save) and Path(args.rerun_save).exists()
     viz = _viz_args.open_view(args, "plan")  # refuses before any work when it cannot
+    try:
+        return _run(args, viz)
+    except BackstrokeError:
+        # a refused plan left a 3 kB recording of nothing behind, as if it had been written
+        if viz is not None:
+            viz.close()
+            if args.rerun_save and not existed:
+                Path(args.rerun_save).unlink(missing_ok=True)
+        raise
+
+
+def _run(args: argparse.Namespace, viz: Any) -> int:
     arm = make_arm(args)
     speed = None
     if args.trajectory:
