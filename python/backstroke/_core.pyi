@@ -87,6 +87,7 @@ def plan_surface_stroke(
     robot_capsules: tuple[list[_ShapeTuple], NDArray[np.float64], NDArray[np.float64], float]
     | None = None,
     transform: NDArray[np.float64] | None = None,
+    detail_threshold: float | None = None,
 ) -> dict[str, Any]: ...
 def last_call_s() -> tuple[float, float]: ...
 def surface_path_poses(

@@ -53,6 +53,13 @@ DEFAULT_PENALTY = 0.05
 #: (residual scale below 0.75 mm; a single D435 frame keeps the global penalty) (README,
 #: "Unseen bodies"); the core's ``SurfaceConfig::local_penalty``.
 DEFAULT_LOCAL_PENALTY = True
+#: Where a 3 × 3 window of the fit's bins (half a knot square) holds standardised mean
+#: residuals whose sum of squares exceeds this, the surface adds a patch on knots half as far
+#: apart, fitted to the residuals there: a bump narrower than a knot span (a thin back's
+#: spinous processes) that no noise explains. Noise alone makes the sum a χ² with 9 degrees
+#: of freedom (beyond 40 in one window of 130,000); 0 turns it off (README, "Detail where the
+#: knots cannot follow"); the core's ``SurfaceConfig::detail_threshold``.
+DEFAULT_DETAIL_THRESHOLD = 40.0
 #: The tightest bend of the back along the path the pad follows (m): a surface plan whose
 #: tool normal turns faster than a bend of this radius (19° within 10 mm of path) is refused
 #: with a FitError naming where — a fold or crease of the skin. The sharpest bend on the
@@ -115,6 +122,7 @@ def plan_stroke(
     min_bend_radius_m: float = DEFAULT_MIN_BEND_RADIUS_M,
     edge_margin_m: float = DEFAULT_EDGE_MARGIN_M,
     max_noise_m: float = DEFAULT_MAX_NOISE_M,
+    detail_threshold: float = DEFAULT_DETAIL_THRESHOLD,
 ) -> StrokePlan:
     """Plans a stroke from pixel ``start`` to pixel ``end`` (each (u, v)) on a depth frame.
 
@@ -123,8 +131,9 @@ def plan_stroke(
     path and ``margin_m`` beyond its ends as one smooth surface (B-spline, knots ``knot_m``
     apart, third-difference ``penalty`` at a 1 mm residual scale, scaled with the squared
     residual scale of each refit when ``adaptive_penalty``, lowered where the residuals show
-    the back's local detail when ``local_penalty``; robust to holes, flying pixels,
-    the wall, a hand or the arm) and places waypoints
+    the back's local detail when ``local_penalty``, with a finer patch added where a bump
+    narrower than a knot span leaves residuals beyond ``detail_threshold`` (0: none); robust to
+    holes, flying pixels, the wall, a hand or the arm) and places waypoints
     every ``step_m`` of arc length along the path on it, the tool's z along the inward normal
     averaged over the pad (``pad_radius_m``), y along the path; ``via`` pixels make the path a
     smooth curve through them; a path along which the back bends more tightly than a radius
@@ -176,7 +185,7 @@ def plan_stroke(
             and type(adaptive_penalty) is type(local_penalty) is bool
             and type(pad_radius_m) is type(band_m) is type(margin_m) is type(knot_m) is float
             and type(penalty) is type(min_bend_radius_m) is type(edge_margin_m) is float
-            and type(max_noise_m) is float
+            and type(max_noise_m) is type(detail_threshold) is float
         ):
             raw = _core.plan_surface_stroke(
                 depth,
@@ -201,6 +210,9 @@ def plan_stroke(
                 min_bend_radius_m,
                 edge_margin_m,
                 max_noise_m,
+                None,
+                None,
+                detail_threshold,
             )
             return _stroke_plan(
                 raw,
@@ -238,6 +250,7 @@ def plan_stroke(
                 min_bend_radius_m,
                 edge_margin_m,
                 max_noise_m,
+                detail_threshold,
             ),
             self_filter,
             adaptive_penalty,
@@ -382,6 +395,7 @@ _SURFACE_NUMBERS = (
     "min_bend_radius_m",
     "edge_margin_m",
     "max_noise_m",
+    "detail_threshold",
 )
 _U16, _F32 = np.dtype(np.uint16), np.dtype(np.float32)
 
@@ -434,7 +448,7 @@ def _plan_surface(
     min_d, max_d, max_gap, max_extra, pad, band, margin, knot, penalty, min_bend, edge = checked[
         :11
     ]
-    max_noise = checked[11]
+    max_noise, detail = checked[11], checked[12]
     min_points = numbers[2]
     points = 50 if min_points is None else count("min_points", min_points, 0, 1_000_000)
     adaptive = (
@@ -491,5 +505,6 @@ def _plan_surface(
         max_noise_m=max_noise,
         robot_capsules=capsules,
         transform=transform,
+        detail_threshold=detail,
     )
     return _stroke_plan(raw, frame, T, start_px, end_px, press, step, via_px, pad)

@@ -200,6 +200,7 @@ class Replanner(_PathMixin):
         # single frame gets anyway (the local penalty acts on averaged frames only); a
         # reference on averaged frames with the local rule differs a little from the frames
         # it is compared with (breathing demo: gap max 0.54 -> 0.55 mm, θ max 0.74 -> 0.76°).
+        # The finer detail patches likewise (they act on averaged frames, not single ones).
         return plan_stroke(
             depth,
             self.intrinsics,
@@ -212,6 +213,7 @@ class Replanner(_PathMixin):
             press_depth_m=c.press_depth_m,
             self_filter=self_filter,
             local_penalty=False,
+            detail_threshold=0.0,
             **extra,  # type: ignore[arg-type]
         )
 

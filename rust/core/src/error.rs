@@ -99,13 +99,13 @@ pub enum Error {
     },
     /// The path turns more tightly on the back than the pad can follow (a via that doubles
     /// back, a zigzag): the tool would spin about its axis on the skin.
-    #[error("the path turns with a radius of {radius_m:.4} m at {arc_m:.4} m along it (the tool would swing {angle_deg:.0}° within {step_m:.4} m); the pad follows turns of at least {min_radius_m} m radius — space out or smooth the via pixels")]
+    #[error("the path turns with a radius of {radius_m:.4} m at {arc_m:.4} m along it (the tool would spin {angle_deg:.0}° about its axis within {step_m:.4} m); the pad follows turns of at least {min_radius_m} m radius — space out or smooth the via pixels")]
     SharpTurn {
         /// Distance along the path where it happens (metres on the back).
         arc_m: f64,
         /// Radius of the turn there (metres).
         radius_m: f64,
-        /// How far the tool's y axis swings over the step (degrees).
+        /// How far the tool spins about its axis over the step (degrees).
         angle_deg: f64,
         /// The step (metres of arc length).
         step_m: f64,

@@ -331,20 +331,21 @@ fn plan_on_surface_impl(
 /// wider still.
 pub const MIN_TURN_RADIUS_M: f64 = 0.01;
 
-/// Refuses poses whose y axis (the path's tangent) swings faster along the arc length
-/// `arc_m` than a turn of [`MIN_TURN_RADIUS_M`]; a last station closer than half a step to
-/// the one before (its tangent comes from a chord that short) is not judged.
+/// Refuses poses whose y axis (the path's tangent) turns about the tool's axis faster along
+/// the arc length `arc_m` than a turn of [`MIN_TURN_RADIUS_M`]; a last station closer than
+/// half a step to the one before (its tangent comes from a chord that short) is not judged.
+/// Only the turn about the tool's z (the normal) counts: that is the spin on the skin. The
+/// tangent's pitch over a bend of the back is the fold check's (`min_bend_radius_m`).
 fn check_turns(poses: &[IsometryMatrix3<f64>], arc_m: &[f64], step_m: f64) -> Result<()> {
     for i in 1..poses.len().min(arc_m.len()) {
         let ds = arc_m[i] - arc_m[i - 1];
         if ds < 0.5 * step_m {
             continue;
         }
-        let (a, b) = (
-            poses[i - 1].rotation.matrix().column(1).into_owned(),
-            poses[i].rotation.matrix().column(1).into_owned(),
-        );
-        let angle = a.dot(&b).clamp(-1.0, 1.0).acos();
+        // The new y axis in the previous pose's frame: a turn θ about z is (−sin θ, cos θ, ·).
+        let y = poses[i - 1].rotation.matrix().transpose()
+            * poses[i].rotation.matrix().column(1).into_owned();
+        let angle = (-y.x).atan2(y.y).abs();
         if angle.is_nan() || angle * MIN_TURN_RADIUS_M > ds {
             return Err(Error::SharpTurn {
                 arc_m: arc_m[i - 1],

@@ -117,7 +117,7 @@ fn plan_dict<'py>(
     max_extrapolation_m, stride_px = 1.0, penalty = None, adaptive_penalty = true,
     local_penalty = None, min_bend_radius_m = None, edge_margin_m = None, max_noise_m = None,
     robot_capsules = None,
-    transform = None))]
+    transform = None, detail_threshold = None))]
 #[allow(clippy::too_many_arguments)]
 fn py_plan_surface_stroke<'py>(
     py: Python<'py>,
@@ -145,6 +145,7 @@ fn py_plan_surface_stroke<'py>(
     max_noise_m: Option<f64>,
     robot_capsules: Option<FilterArgs<'py>>,
     transform: Option<PyReadonlyArray2<'py, f64>>,
+    detail_threshold: Option<f64>,
 ) -> BindResult<Bound<'py, PyDict>> {
     let _timer = crate::timing::CallTimer::start();
     let k = self::intrinsics(intrinsics)?;
@@ -178,6 +179,8 @@ fn py_plan_surface_stroke<'py>(
             local_penalty: local_penalty.unwrap_or(SurfaceConfig::default().local_penalty),
             edge_margin_m: edge_margin_m.unwrap_or(SurfaceConfig::default().edge_margin_m),
             max_noise_m: max_noise_m.unwrap_or(SurfaceConfig::default().max_noise_m),
+            detail_threshold: detail_threshold
+                .unwrap_or(SurfaceConfig::default().detail_threshold),
             ..SurfaceConfig::default()
         },
         step_m,

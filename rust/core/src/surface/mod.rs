@@ -24,9 +24,12 @@
 mod band;
 mod cast;
 pub mod curve;
+pub mod detail;
 pub mod penalty;
 mod robust;
 pub mod spline;
+#[cfg(test)]
+pub(crate) mod test_backs;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
@@ -36,6 +39,7 @@ use crate::profile::PointFilter;
 use band::{Lattice, Regions, Sampler, NO_REGION};
 pub(crate) use cast::{Caster, DiscRule};
 use curve::{validate_path, ImageCurve};
+use detail::DETAIL_PENALTY;
 use robust::{Accumulator, Bins, FitBuffers, Robust};
 use spline::{Axis, HeightField};
 
@@ -130,6 +134,11 @@ pub struct SurfaceConfig {
     /// 1 m; a frame several times noisier than the camera's stereo noise (sunlight, a dark or
     /// glossy back, a fault) is refused rather than followed.
     pub max_noise_m: f64,
+    /// Finer detail where the fit cannot hold the data ([`detail`]): a patch on knots half
+    /// as far apart is added where a 3 × 3 window of bins' standardised mean residuals has a
+    /// sum of squares beyond this (noise alone: a χ² with 9 degrees of freedom, beyond 40 in
+    /// one window of 130,000); 0 turns it off.
+    pub detail_threshold: f64,
 }
 
 impl Default for SurfaceConfig {
@@ -157,9 +166,14 @@ impl Default for SurfaceConfig {
             max_extrapolation_m: 0.01,
             edge_margin_m: 0.015,
             max_noise_m: 0.005,
+            detail_threshold: DEFAULT_DETAIL_THRESHOLD,
         }
     }
 }
+
+/// [`SurfaceConfig::detail_threshold`]'s default (measured on the population's drawn bodies:
+/// README, "Detail where the knots cannot follow").
+pub const DEFAULT_DETAIL_THRESHOLD: f64 = 40.0;
 
 impl SurfaceConfig {
     /// Checks every field.
@@ -228,6 +242,7 @@ impl SurfaceConfig {
             "must lie in [0, band_m] m",
         )?;
         non_negative("max_noise_m", self.max_noise_m)?;
+        non_negative("detail_threshold", self.detail_threshold)?;
         self.depth_range.validated()?;
         Ok(self)
     }
@@ -631,6 +646,28 @@ impl Surface {
             stride,
         ) {
             return Err(e);
+        }
+        let mut field = field;
+        if config.detail_threshold > 0.0 {
+            // The detail's penalty follows the last fit's (noise-scaled, global rule).
+            let k: f64 = std::env::var("BACKSTROKE_DETAIL_PENALTY")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(DETAIL_PENALTY);
+            let lambda = k * noise_scaled_penalty(&config, scale);
+            let mut storage = std::mem::take(buf.band());
+            field.detail = detail::refine(
+                &field,
+                &bins,
+                buf.last_samples(),
+                &local,
+                &weight,
+                scale,
+                config.detail_threshold,
+                lambda,
+                &mut storage,
+            )?;
+            *buf.band() = storage;
         }
         let centre_line = centre_points
             .iter()

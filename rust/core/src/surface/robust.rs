@@ -38,6 +38,18 @@ pub(super) struct FitBuffers {
     factors: Vec<f64>,
 }
 
+impl FitBuffers {
+    /// The binned samples `(a, b, h, Σw)` of the last fit (cell means, in cell order).
+    pub(super) fn last_samples(&self) -> &[Sample] {
+        &self.samples
+    }
+
+    /// The normal equations' storage, for another fit.
+    pub(super) fn band(&mut self) -> &mut Vec<f64> {
+        &mut self.band
+    }
+}
+
 impl Bins {
     pub(super) fn new(a: Axis, b: Axis, size: f64) -> Self {
         let span = |x: Axis| x.intervals as f64 * x.knot_m;
@@ -66,6 +78,20 @@ impl Bins {
 
     fn len(&self) -> usize {
         self.n[0] * self.n[1]
+    }
+
+    /// Cells along `a` and along `b`.
+    pub(super) fn shape(&self) -> [usize; 2] {
+        self.n
+    }
+
+    /// Plane coordinates of the corner of cell `(i, j)` nearest the origin.
+    pub(super) fn corner(&self, i: usize, j: usize) -> (f64, f64) {
+        let size = 1.0 / self.inv_size;
+        (
+            self.origin[0] + i as f64 * size,
+            self.origin[1] + j as f64 * size,
+        )
     }
 
     /// Per knot cell of `a × b`, the residuals' sums `[Σ w r, Σ w]` against the cells'

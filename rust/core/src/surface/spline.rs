@@ -90,6 +90,10 @@ pub struct HeightField {
     pub b: Axis,
     /// Coefficients, `a` major (`i·nb + j`).
     pub coef: Vec<f64>,
+    /// Finer fields added on top where this one could not hold the data's shape (see
+    /// `surface::detail`); each is zero, with its first and second derivatives, on and beyond
+    /// the edge of its own grid, so the sum is as smooth as this field.
+    pub detail: Vec<HeightField>,
 }
 
 impl HeightField {
@@ -111,7 +115,24 @@ impl HeightField {
             ha += da[r] * s;
             hb += ba[r] * sd;
         }
+        for d in &self.detail {
+            if d.holds(a, b) {
+                let [dh, dha, dhb] = d.eval(a, b);
+                h += dh;
+                ha += dha;
+                hb += dhb;
+            }
+        }
         [h, ha, hb]
+    }
+
+    /// Whether `(a, b)` lies strictly inside the grid (a detail field's support).
+    #[inline]
+    fn holds(&self, a: f64, b: f64) -> bool {
+        let inside = |x: f64, axis: &Axis| {
+            x > axis.origin_m && x < axis.origin_m + axis.intervals as f64 * axis.knot_m
+        };
+        inside(a, &self.a) && inside(b, &self.b)
     }
 }
 
@@ -349,12 +370,48 @@ pub(super) fn fit_into(
     factors: Option<&[f64]>,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
+    fit_pinned(a, b, samples, lambda, factors, 0, band)
+}
+
+/// A field that is zero, with its first and second derivatives, on the edge of its grid and
+/// beyond: [`fit`] with the outer three rings of coefficients held at zero (their basis
+/// functions reach past the grid's edge), so it may be added to a coarser field without a
+/// seam. Needs at least seven basis functions along each axis.
+pub fn fit_detail(
+    a: Axis,
+    b: Axis,
+    samples: &[Sample],
+    lambda: f64,
+    band: &mut Vec<f64>,
+) -> Result<HeightField> {
+    if a.len() < 2 * PINNED_RINGS + 1 || b.len() < 2 * PINNED_RINGS + 1 {
+        return Err(Error::DegenerateFit {
+            reason: "a detail field needs at least seven basis functions per axis".into(),
+        });
+    }
+    fit_pinned(a, b, samples, lambda, None, PINNED_RINGS, band)
+}
+
+/// Rings of coefficients a detail field holds at zero (a cubic's support is four knot
+/// intervals: the three outer basis functions reach past the grid's edge).
+const PINNED_RINGS: usize = 3;
+
+/// [`fit_into`], the outer `pinned` rings of coefficients held at zero.
+fn fit_pinned(
+    a: Axis,
+    b: Axis,
+    samples: &[Sample],
+    lambda: f64,
+    factors: Option<&[f64]>,
+    pinned: usize,
+    band: &mut Vec<f64>,
+) -> Result<HeightField> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { fit_avx2(a, b, samples, lambda, factors, band) };
+        return unsafe { fit_avx2(a, b, samples, lambda, factors, pinned, band) };
     }
-    fit_impl(a, b, samples, lambda, factors, band)
+    fit_impl(a, b, samples, lambda, factors, pinned, band)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -365,9 +422,10 @@ fn fit_avx2(
     samples: &[Sample],
     lambda: f64,
     factors: Option<&[f64]>,
+    pinned: usize,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
-    fit_impl(a, b, samples, lambda, factors, band)
+    fit_impl(a, b, samples, lambda, factors, pinned, band)
 }
 
 #[inline(always)]
@@ -377,6 +435,7 @@ fn fit_impl(
     samples: &[Sample],
     lambda: f64,
     factors: Option<&[f64]>,
+    pinned: usize,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
     let (na, nb) = (a.len(), b.len());
@@ -428,6 +487,18 @@ fn fit_impl(
     for k in 0..n {
         normal.add(k, k, ridge);
     }
+    let is_pinned = |k: usize| {
+        let (i, j) = (k / nb, k % nb);
+        i < pinned || j < pinned || i + pinned >= na || j + pinned >= nb
+    };
+    if pinned > 0 {
+        // A pinned coefficient's row is dominated by its diagonal (its solution ~1e-9 of the
+        // others'), then set to exactly zero below.
+        let big = 1e9 * (lam + total_w / n as f64);
+        for k in (0..n).filter(|&k| is_pinned(k)) {
+            normal.add(k, k, big);
+        }
+    }
     if !normal.factor() {
         return Err(Error::DegenerateFit {
             reason: "the surface's normal equations are not positive definite".into(),
@@ -439,7 +510,19 @@ fn fit_impl(
             reason: "the surface fit produced non-finite coefficients".into(),
         });
     }
-    Ok(HeightField { a, b, coef: rhs })
+    if pinned > 0 {
+        for (k, c) in rhs.iter_mut().enumerate() {
+            if is_pinned(k) {
+                *c = 0.0;
+            }
+        }
+    }
+    Ok(HeightField {
+        a,
+        b,
+        coef: rhs,
+        detail: Vec::new(),
+    })
 }
 
 /// One data sample's B-spline products: first coefficient `base` (`ia·nb + ib`), height,
