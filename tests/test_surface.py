@@ -10,6 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import backstroke
 from backstroke import BackstrokeError, FitError, InputError, plan_stroke
 from backstroke.synthetic import BackShape, D435_848x480, DepthNoise, render_back
 
@@ -173,6 +174,32 @@ def _groove(depth_m: float, half_width_m: float) -> np.ndarray:
     return np.repeat(z[:, None], K.width, axis=1).astype(np.float32)
 
 
+def test_finer_detail_leaves_a_smooth_back_as_it_was_and_follows_a_narrow_groove(noisy):
+    start, end = (424.0, 100.0), (424.0, 380.0)
+    for via in ((), [(424.0, 240.0)]):  # the common case and the checked path
+        on = plan_stroke(noisy, K, start, end, via=via)
+        off = plan_stroke(noisy, K, start, end, via=via, detail_threshold=0.0)
+        assert np.array_equal(on.normals, off.normals) and np.array_equal(on.poses, off.poses)
+    # a groove 1 mm deep and 4 mm wide across the path (8 averaged frames' noise): the 1 cm
+    # knots smooth it (measured 6.9-7.4° max over 4 draws), the detail follows it closer
+    # (4.0-5.1°)
+    d_m, w_m = 0.001, 0.004
+    for seed in (0, 1):
+        rng = np.random.default_rng(seed)
+        noise = rng.normal(0.0, 0.0004, (K.height, K.width)).astype(np.float32)
+        groove = _groove(d_m, w_m) + noise
+        errors = []
+        for threshold in (backstroke.plan.DEFAULT_DETAIL_THRESHOLD, 0.0):
+            p = plan_stroke(groove, K, (424.0, 60.0), (424.0, 420.0), detail_threshold=threshold)
+            y = p.waypoints_camera[:, 1]
+            slope = -d_m * y / w_m**2 * np.exp(-(y**2) / (2 * w_m**2))
+            truth = np.stack([np.zeros_like(y), slope, -np.ones_like(y)], axis=1)
+            truth /= np.linalg.norm(truth, axis=1, keepdims=True)
+            errors.append(_angles_deg(p.normals_camera, truth))
+        assert errors[0].max() < 0.8 * errors[1].max(), (seed, errors[0].max(), errors[1].max())
+        assert errors[0].mean() < errors[1].mean()
+
+
 def test_a_fold_the_pad_cannot_follow_is_refused_and_where(tmp_path, capsys):
     from backstroke.cli import main
 
@@ -216,6 +243,9 @@ def test_a_fold_the_pad_cannot_follow_is_refused_and_where(tmp_path, capsys):
         ({"penalty": "a"}, "penalty must be a number"),
         ({"adaptive_penalty": 1}, "adaptive_penalty must be True or False"),
         ({"local_penalty": "yes"}, "local_penalty must be True or False"),
+        ({"detail_threshold": -1.0}, "detail_threshold"),
+        ({"detail_threshold": math.nan}, "detail_threshold"),
+        ({"detail_threshold": "x"}, "detail_threshold must be a number"),
         ({"via": [(1e4, 3.0)]}, "via pixel 0"),
         ({"via": [(424.0, 100.0)]}, "path pixels 0 and 1"),
         ({"via": 5}, "via must be a sequence"),

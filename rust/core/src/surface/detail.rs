@@ -87,7 +87,7 @@ fn flag(
     // r̄·√W per bin (NaN: not tested).
     let mut zb = vec![f64::NAN; n0 * n1];
     for s in samples.iter().filter(|s| s[3] >= MIN_BIN_WEIGHT) {
-        let r = s[2] - field.eval(s[0], s[1])[0];
+        let r = s[2] - field.height(s[0], s[1]);
         zb[bins.cell(&[s[0], s[1], 0.0]) as usize] = r * s[3].sqrt();
     }
     let mut mags: Vec<f64> = zb
@@ -244,7 +244,7 @@ fn residual_samples(
         .filter(|c| c[3] > 0.0)
         .map(|c| {
             let (a, b) = (c[0] / c[3], c[1] / c[3]);
-            [a, b, c[2] / c[3] - field.eval(a, b)[0], c[3]]
+            [a, b, c[2] / c[3] - field.height(a, b), c[3]]
         })
         .collect()
 }

@@ -69,6 +69,23 @@ impl Axis {
         false
     }
 
+    /// First basis index and values at `x` (clamped into the grid; as [`Self::eval`]'s).
+    #[inline(always)]
+    pub(super) fn values(&self, x: f64) -> (usize, [f64; 4]) {
+        let t = ((x - self.origin_m) * self.inv_knot).clamp(0.0, self.intervals as f64);
+        let i = (t as i64 as usize).min(self.intervals - 1);
+        let u = t - i as f64;
+        let v = 1.0 - u;
+        let (u2, u3) = (u * u, u * u * u);
+        let b = [
+            v * v * v / 6.0,
+            (3.0 * u3 - 6.0 * u2 + 4.0) / 6.0,
+            (-3.0 * u3 + 3.0 * u2 + 3.0 * u + 1.0) / 6.0,
+            u3 / 6.0,
+        ];
+        (i, b)
+    }
+
     /// First basis index, values and derivatives (per metre) at `x` (clamped into the grid).
     #[inline(always)]
     pub(super) fn eval(&self, x: f64) -> (usize, [f64; 4], [f64; 4]) {
@@ -97,9 +114,23 @@ pub struct HeightField {
 }
 
 impl HeightField {
-    /// `h`, `∂h/∂a`, `∂h/∂b` at `(a, b)` (metres; outside the grid the edge pieces continue).
+    /// `h`, `∂h/∂a`, `∂h/∂b` at `(a, b)` (metres; outside the grid the edge pieces continue),
+    /// the detail fields' added where they hold `(a, b)`.
     #[inline(always)]
     pub fn eval(&self, a: f64, b: f64) -> [f64; 3] {
+        let mut v = self.eval_own(a, b);
+        for d in &self.detail {
+            if d.holds(a, b) {
+                let w = d.eval_own(a, b);
+                v = [v[0] + w[0], v[1] + w[1], v[2] + w[2]];
+            }
+        }
+        v
+    }
+
+    /// [`Self::eval`] of this field's own coefficients (a detail field has no detail).
+    #[inline(always)]
+    fn eval_own(&self, a: f64, b: f64) -> [f64; 3] {
         let (ia, ba, da) = self.a.eval(a);
         let (ib, bb, db) = self.b.eval(b);
         let nb = self.b.len();
@@ -115,15 +146,36 @@ impl HeightField {
             ha += da[r] * s;
             hb += ba[r] * sd;
         }
+        [h, ha, hb]
+    }
+
+    /// `h` alone at `(a, b)` (as [`Self::eval`]'s, without the derivatives).
+    #[inline(always)]
+    pub fn height(&self, a: f64, b: f64) -> f64 {
+        let mut h = self.height_own(a, b);
         for d in &self.detail {
             if d.holds(a, b) {
-                let [dh, dha, dhb] = d.eval(a, b);
-                h += dh;
-                ha += dha;
-                hb += dhb;
+                h += d.height_own(a, b);
             }
         }
-        [h, ha, hb]
+        h
+    }
+
+    /// [`Self::height`] of this field's own coefficients.
+    #[inline(always)]
+    fn height_own(&self, a: f64, b: f64) -> f64 {
+        let (ia, ba) = self.a.values(a);
+        let (ib, bb) = self.b.values(b);
+        let nb = self.b.len();
+        let mut h = 0.0;
+        for (r, w) in ba.iter().enumerate() {
+            let start = (ia + r) * nb + ib;
+            let row: &[f64; 4] = self.coef[start..start + 4]
+                .try_into()
+                .expect("four coefficients");
+            h += w * (row[0] * bb[0] + row[1] * bb[1] + row[2] * bb[2] + row[3] * bb[3]);
+        }
+        h
     }
 
     /// Whether `(a, b)` lies strictly inside the grid (a detail field's support).
