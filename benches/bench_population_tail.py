@@ -11,6 +11,8 @@ decomposes it on the same frames:
 
 - ``surface``: the default plan on the 8 averaged frames (the sweep's figure, bit for bit);
 - ``global``: the same with ``local_penalty=False``;
+- ``no detail``: the same with ``detail_threshold=0`` (no finer patch where a bump narrower
+  than a knot leaves residuals beyond the noise: the plan before that rule);
 - ``exact@8f``: the exact rendered depth (noise-free) at the 8-frame fit's penalty, fixed
   (``adaptive_penalty=False``, ``penalty = 0.05·(σ̂/1 mm)²``, σ̂ the MAD of the averaged frame
   minus the exact depth in the band): the penalty's bias;
@@ -156,12 +158,21 @@ def measure(
     out: dict[str, F64] = {"surface": _theta(world, T, w, surf.normals_camera)}
     glo = _plan(avg, pl, local_penalty=False)
     out["global"] = _theta(world, T, glo.waypoints_camera, glo.normals_camera)
+    flat = _plan(avg, pl, detail_threshold=0.0)
+    out["no detail"] = _theta(world, T, flat.waypoints_camera, flat.normals_camera)
     mad = _band_mad_m(avg, exact, k, surf)
     p8 = DEFAULT_PENALTY * (mad / PENALTY_REF_SCALE_M) ** 2
-    ex8 = _plan(exact, pl, adaptive_penalty=False, penalty=p8, pad_radius_m=0.0)
-    out["exact@8f"] = _theta(world, T, ex8.waypoints_camera, ex8.normals_camera)
-    ex = _plan(exact, pl, pad_radius_m=0.0)
-    out["exact"] = _theta(world, T, ex.waypoints_camera, ex.normals_camera)
+    for label, kw in (
+        ("exact@8f", {"adaptive_penalty": False, "penalty": p8}),
+        ("exact", {}),
+    ):
+        try:
+            ex = _plan(exact, pl, pad_radius_m=0.0, **kw)
+        except backstroke.FitError as e:  # a bend the pad cannot follow, seen on exact depth
+            print(f"  {label}: refused: {e}")
+            out[label] = np.full(1, np.nan)
+        else:
+            out[label] = _theta(world, T, ex.waypoints_camera, ex.normals_camera)
     centre = 0.5 * (np.asarray(pl.start_px) + np.asarray(pl.end_px))
     half = np.abs(np.asarray(pl.end_px) - np.asarray(pl.start_px)) / 2 + 60
     cloud = _cloud(avg, k, centre, half)

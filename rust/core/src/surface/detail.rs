@@ -3,13 +3,15 @@
 //! in the last fit's residuals that no noise explains. There, a field on knots half as far
 //! apart is fitted to the residuals around it and added on top, zero on and beyond its own
 //! edge with its first and second derivatives (a hierarchical spline). Everywhere else the
-//! surface is the fit as it was, to the bit.
+//! surface is the fit as it was, to the bit. As the local penalty, it acts on averaged frames
+//! only (a residual scale between the penalty's floor and `LOCAL_PENALTY_MAX_SCALE_M`): a
+//! single frame's residual pattern is mostly its noise, exact depth's the rendering's facets.
 //!
 //! The test runs on the last fit's bins (half a knot square): the weighted mean residual `r̄`
 //! of each bin's `W` samples against the fit at their centroid, scaled `z = r̄·√W / s` by the
 //! bins' own robust spread `s` (the camera's noise as a bin's mean carries it, spatially
-//! correlated noise included; at least a tenth of the samples' robust scale, so the facets
-//! of exact depth are not read as detail). Noise alone makes `Σ z²` over a 3 × 3 window of
+//! correlated noise included; at least a tenth of the samples' robust scale, a floor for a
+//! frame nearly free of noise). Noise alone makes `Σ z²` over a 3 × 3 window of
 //! bins a χ² with 9 degrees of freedom; a window beyond
 //! [`SurfaceConfig::detail_threshold`](super::SurfaceConfig::detail_threshold) flags its bins,
 //! and each connected group of flagged bins, grown by a knot, gets one patch.

@@ -137,7 +137,8 @@ pub struct SurfaceConfig {
     /// Finer detail where the fit cannot hold the data ([`detail`]): a patch on knots half
     /// as far apart is added where a 3 × 3 window of bins' standardised mean residuals has a
     /// sum of squares beyond this (noise alone: a χ² with 9 degrees of freedom, beyond 40 in
-    /// one window of 130,000); 0 turns it off.
+    /// one window of 130,000); 0 turns it off. Averaged frames only (a residual scale below
+    /// [`LOCAL_PENALTY_MAX_SCALE_M`], above [`PENALTY_MIN_SCALE_M`]), as the local penalty.
     pub detail_threshold: f64,
 }
 
@@ -548,7 +549,7 @@ impl Surface {
         let mut weight = std::mem::take(&mut ws.weight);
         weight.clear();
         weight.extend(member.iter().map(|&m| m as u8 as f64));
-        let (field, scale) = robust.reweight(
+        let (field, scale, mad_m) = robust.reweight(
             field,
             &member,
             &mut weight,
@@ -648,13 +649,16 @@ impl Surface {
             return Err(e);
         }
         let mut field = field;
-        if config.detail_threshold > 0.0 {
+        // Detail, as the local penalty, only where the penalty's bias rather than the noise sets
+        // the error: averaged frames. A single frame's residual pattern is mostly its noise (on
+        // the accuracy bench's single frames the patches it set off raised maxima up to
+        // 0.9°), exact depth's the rendering's facets.
+        if config.detail_threshold > 0.0
+            && mad_m > PENALTY_MIN_SCALE_M
+            && mad_m < LOCAL_PENALTY_MAX_SCALE_M
+        {
             // The detail's penalty follows the last fit's (noise-scaled, global rule).
-            let k: f64 = std::env::var("BACKSTROKE_DETAIL_PENALTY")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(DETAIL_PENALTY);
-            let lambda = k * noise_scaled_penalty(&config, scale);
+            let lambda = DETAIL_PENALTY * noise_scaled_penalty(&config, scale);
             let mut storage = std::mem::take(buf.band());
             field.detail = detail::refine(
                 &field,

@@ -282,8 +282,9 @@ impl Robust<'_> {
 
     /// `rounds` robust rounds starting from `field` (fitted with weight 1 on the members
     /// `member`): each takes the MAD scale of the members' residuals, reweights them by the
-    /// Tukey biweight and refits. Returns the last field and scale; `weight` holds the last
-    /// fit's weights (the members' 1 after no round).
+    /// Tukey biweight and refits. Returns the last field, its scale and the last round's MAD
+    /// itself (unfloored; NaN after no round); `weight` holds the last fit's weights (the
+    /// members' 1 after no round).
     pub(super) fn reweight(
         &self,
         mut field: HeightField,
@@ -292,9 +293,10 @@ impl Robust<'_> {
         rounds: usize,
         acc: &mut Accumulator,
         buf: &mut FitBuffers,
-    ) -> Result<(HeightField, f64)> {
+    ) -> Result<(HeightField, f64, f64)> {
         let every = (self.n_valid / MAD_SAMPLES).max(1);
         let mut scale = MIN_SCALE_M;
+        let mut last_mad = f64::NAN;
         let mut abs = std::mem::take(&mut buf.abs);
         let mut planes = std::mem::take(&mut buf.planes);
         for round in 0..rounds {
@@ -313,6 +315,7 @@ impl Robust<'_> {
             );
             let mad_m = 1.4826 * median_of_magnitudes(&mut abs);
             scale = mad_m.max(MIN_SCALE_M);
+            last_mad = mad_m;
             let cut = TUKEY_C * scale;
             let samples = self.local.iter().zip(self.cell).zip(member);
             for (wt, ((q, &c), &m)) in weight.iter_mut().zip(samples) {
@@ -348,7 +351,7 @@ impl Robust<'_> {
         }
         buf.abs = abs;
         buf.planes = planes;
-        Ok((field, scale))
+        Ok((field, scale, last_mad))
     }
 
     /// `(Σ w r², Σ w, count)` over the samples with weight `w > 0`, `r` against `field`.
