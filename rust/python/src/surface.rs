@@ -179,8 +179,7 @@ fn py_plan_surface_stroke<'py>(
             local_penalty: local_penalty.unwrap_or(SurfaceConfig::default().local_penalty),
             edge_margin_m: edge_margin_m.unwrap_or(SurfaceConfig::default().edge_margin_m),
             max_noise_m: max_noise_m.unwrap_or(SurfaceConfig::default().max_noise_m),
-            detail_threshold: detail_threshold
-                .unwrap_or(SurfaceConfig::default().detail_threshold),
+            detail_threshold: detail_threshold.unwrap_or(SurfaceConfig::default().detail_threshold),
             ..SurfaceConfig::default()
         },
         step_m,
