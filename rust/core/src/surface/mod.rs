@@ -24,9 +24,12 @@
 mod band;
 mod cast;
 pub mod curve;
+pub mod detail;
 pub mod penalty;
 mod robust;
 pub mod spline;
+#[cfg(test)]
+pub(crate) mod test_backs;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
@@ -36,6 +39,7 @@ use crate::profile::PointFilter;
 use band::{Lattice, Regions, Sampler, NO_REGION};
 pub(crate) use cast::{Caster, DiscRule};
 use curve::{validate_path, ImageCurve};
+use detail::DETAIL_PENALTY;
 use robust::{Accumulator, Bins, FitBuffers, Robust};
 use spline::{Axis, HeightField};
 
@@ -130,6 +134,12 @@ pub struct SurfaceConfig {
     /// 1 m; a frame several times noisier than the camera's stereo noise (sunlight, a dark or
     /// glossy back, a fault) is refused rather than followed.
     pub max_noise_m: f64,
+    /// Finer detail where the fit cannot hold the data ([`detail`]): a patch on knots half
+    /// as far apart is added where a 3 × 3 window of bins' standardised mean residuals has a
+    /// sum of squares beyond this (noise alone: a χ² with 9 degrees of freedom, beyond 40 in
+    /// one window of 130,000); 0 turns it off. Averaged frames only (a residual scale below
+    /// [`LOCAL_PENALTY_MAX_SCALE_M`], above [`PENALTY_MIN_SCALE_M`]), as the local penalty.
+    pub detail_threshold: f64,
 }
 
 impl Default for SurfaceConfig {
@@ -157,9 +167,14 @@ impl Default for SurfaceConfig {
             max_extrapolation_m: 0.01,
             edge_margin_m: 0.015,
             max_noise_m: 0.005,
+            detail_threshold: DEFAULT_DETAIL_THRESHOLD,
         }
     }
 }
+
+/// [`SurfaceConfig::detail_threshold`]'s default (measured on the population's drawn bodies:
+/// README, "Detail where the knots cannot follow").
+pub const DEFAULT_DETAIL_THRESHOLD: f64 = 40.0;
 
 impl SurfaceConfig {
     /// Checks every field.
@@ -228,6 +243,7 @@ impl SurfaceConfig {
             "must lie in [0, band_m] m",
         )?;
         non_negative("max_noise_m", self.max_noise_m)?;
+        non_negative("detail_threshold", self.detail_threshold)?;
         self.depth_range.validated()?;
         Ok(self)
     }
@@ -533,7 +549,7 @@ impl Surface {
         let mut weight = std::mem::take(&mut ws.weight);
         weight.clear();
         weight.extend(member.iter().map(|&m| m as u8 as f64));
-        let (field, scale) = robust.reweight(
+        let (field, scale, mad_m) = robust.reweight(
             field,
             &member,
             &mut weight,
@@ -631,6 +647,31 @@ impl Surface {
             stride,
         ) {
             return Err(e);
+        }
+        let mut field = field;
+        // Detail, as the local penalty, only where the penalty's bias rather than the noise sets
+        // the error: averaged frames. A single frame's residual pattern is mostly its noise (on
+        // the accuracy bench's single frames the patches it set off raised maxima up to
+        // 0.9°), exact depth's the rendering's facets.
+        if config.detail_threshold > 0.0
+            && mad_m > PENALTY_MIN_SCALE_M
+            && mad_m < LOCAL_PENALTY_MAX_SCALE_M
+        {
+            // The detail's penalty follows the last fit's (noise-scaled, global rule).
+            let lambda = DETAIL_PENALTY * noise_scaled_penalty(&config, scale);
+            let mut storage = std::mem::take(buf.band());
+            field.detail = detail::refine(
+                &field,
+                &bins,
+                buf.last_samples(),
+                &local,
+                &weight,
+                scale,
+                config.detail_threshold,
+                lambda,
+                &mut storage,
+            )?;
+            *buf.band() = storage;
         }
         let centre_line = centre_points
             .iter()

@@ -69,6 +69,23 @@ impl Axis {
         false
     }
 
+    /// First basis index and values at `x` (clamped into the grid; as [`Self::eval`]'s).
+    #[inline(always)]
+    pub(super) fn values(&self, x: f64) -> (usize, [f64; 4]) {
+        let t = ((x - self.origin_m) * self.inv_knot).clamp(0.0, self.intervals as f64);
+        let i = (t as i64 as usize).min(self.intervals - 1);
+        let u = t - i as f64;
+        let v = 1.0 - u;
+        let (u2, u3) = (u * u, u * u * u);
+        let b = [
+            v * v * v / 6.0,
+            (3.0 * u3 - 6.0 * u2 + 4.0) / 6.0,
+            (-3.0 * u3 + 3.0 * u2 + 3.0 * u + 1.0) / 6.0,
+            u3 / 6.0,
+        ];
+        (i, b)
+    }
+
     /// First basis index, values and derivatives (per metre) at `x` (clamped into the grid).
     #[inline(always)]
     pub(super) fn eval(&self, x: f64) -> (usize, [f64; 4], [f64; 4]) {
@@ -90,12 +107,30 @@ pub struct HeightField {
     pub b: Axis,
     /// Coefficients, `a` major (`i·nb + j`).
     pub coef: Vec<f64>,
+    /// Finer fields added on top where this one could not hold the data's shape (see
+    /// `surface::detail`); each is zero, with its first and second derivatives, on and beyond
+    /// the edge of its own grid, so the sum is as smooth as this field.
+    pub detail: Vec<HeightField>,
 }
 
 impl HeightField {
-    /// `h`, `∂h/∂a`, `∂h/∂b` at `(a, b)` (metres; outside the grid the edge pieces continue).
+    /// `h`, `∂h/∂a`, `∂h/∂b` at `(a, b)` (metres; outside the grid the edge pieces continue),
+    /// the detail fields' added where they hold `(a, b)`.
     #[inline(always)]
     pub fn eval(&self, a: f64, b: f64) -> [f64; 3] {
+        let mut v = self.eval_own(a, b);
+        for d in &self.detail {
+            if d.holds(a, b) {
+                let w = d.eval_own(a, b);
+                v = [v[0] + w[0], v[1] + w[1], v[2] + w[2]];
+            }
+        }
+        v
+    }
+
+    /// [`Self::eval`] of this field's own coefficients (a detail field has no detail).
+    #[inline(always)]
+    fn eval_own(&self, a: f64, b: f64) -> [f64; 3] {
         let (ia, ba, da) = self.a.eval(a);
         let (ib, bb, db) = self.b.eval(b);
         let nb = self.b.len();
@@ -112,6 +147,44 @@ impl HeightField {
             hb += ba[r] * sd;
         }
         [h, ha, hb]
+    }
+
+    /// `h` alone at `(a, b)` (as [`Self::eval`]'s, without the derivatives).
+    #[inline(always)]
+    pub fn height(&self, a: f64, b: f64) -> f64 {
+        let mut h = self.height_own(a, b);
+        for d in &self.detail {
+            if d.holds(a, b) {
+                h += d.height_own(a, b);
+            }
+        }
+        h
+    }
+
+    /// [`Self::height`] of this field's own coefficients.
+    #[inline(always)]
+    fn height_own(&self, a: f64, b: f64) -> f64 {
+        let (ia, ba) = self.a.values(a);
+        let (ib, bb) = self.b.values(b);
+        let nb = self.b.len();
+        let mut h = 0.0;
+        for (r, w) in ba.iter().enumerate() {
+            let start = (ia + r) * nb + ib;
+            let row: &[f64; 4] = self.coef[start..start + 4]
+                .try_into()
+                .expect("four coefficients");
+            h += w * (row[0] * bb[0] + row[1] * bb[1] + row[2] * bb[2] + row[3] * bb[3]);
+        }
+        h
+    }
+
+    /// Whether `(a, b)` lies strictly inside the grid (a detail field's support).
+    #[inline]
+    fn holds(&self, a: f64, b: f64) -> bool {
+        let inside = |x: f64, axis: &Axis| {
+            x > axis.origin_m && x < axis.origin_m + axis.intervals as f64 * axis.knot_m
+        };
+        inside(a, &self.a) && inside(b, &self.b)
     }
 }
 
@@ -349,12 +422,48 @@ pub(super) fn fit_into(
     factors: Option<&[f64]>,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
+    fit_pinned(a, b, samples, lambda, factors, 0, band)
+}
+
+/// A field that is zero, with its first and second derivatives, on the edge of its grid and
+/// beyond: [`fit`] with the outer three rings of coefficients held at zero (their basis
+/// functions reach past the grid's edge), so it may be added to a coarser field without a
+/// seam. Needs at least seven basis functions along each axis.
+pub fn fit_detail(
+    a: Axis,
+    b: Axis,
+    samples: &[Sample],
+    lambda: f64,
+    band: &mut Vec<f64>,
+) -> Result<HeightField> {
+    if a.len() < 2 * PINNED_RINGS + 1 || b.len() < 2 * PINNED_RINGS + 1 {
+        return Err(Error::DegenerateFit {
+            reason: "a detail field needs at least seven basis functions per axis".into(),
+        });
+    }
+    fit_pinned(a, b, samples, lambda, None, PINNED_RINGS, band)
+}
+
+/// Rings of coefficients a detail field holds at zero (a cubic's support is four knot
+/// intervals: the three outer basis functions reach past the grid's edge).
+const PINNED_RINGS: usize = 3;
+
+/// [`fit_into`], the outer `pinned` rings of coefficients held at zero.
+fn fit_pinned(
+    a: Axis,
+    b: Axis,
+    samples: &[Sample],
+    lambda: f64,
+    factors: Option<&[f64]>,
+    pinned: usize,
+    band: &mut Vec<f64>,
+) -> Result<HeightField> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { fit_avx2(a, b, samples, lambda, factors, band) };
+        return unsafe { fit_avx2(a, b, samples, lambda, factors, pinned, band) };
     }
-    fit_impl(a, b, samples, lambda, factors, band)
+    fit_impl(a, b, samples, lambda, factors, pinned, band)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -365,9 +474,10 @@ fn fit_avx2(
     samples: &[Sample],
     lambda: f64,
     factors: Option<&[f64]>,
+    pinned: usize,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
-    fit_impl(a, b, samples, lambda, factors, band)
+    fit_impl(a, b, samples, lambda, factors, pinned, band)
 }
 
 #[inline(always)]
@@ -377,6 +487,7 @@ fn fit_impl(
     samples: &[Sample],
     lambda: f64,
     factors: Option<&[f64]>,
+    pinned: usize,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
     let (na, nb) = (a.len(), b.len());
@@ -428,6 +539,18 @@ fn fit_impl(
     for k in 0..n {
         normal.add(k, k, ridge);
     }
+    let is_pinned = |k: usize| {
+        let (i, j) = (k / nb, k % nb);
+        i < pinned || j < pinned || i + pinned >= na || j + pinned >= nb
+    };
+    if pinned > 0 {
+        // A pinned coefficient's row is dominated by its diagonal (its solution ~1e-9 of the
+        // others'), then set to exactly zero below.
+        let big = 1e9 * (lam + total_w / n as f64);
+        for k in (0..n).filter(|&k| is_pinned(k)) {
+            normal.add(k, k, big);
+        }
+    }
     if !normal.factor() {
         return Err(Error::DegenerateFit {
             reason: "the surface's normal equations are not positive definite".into(),
@@ -439,7 +562,19 @@ fn fit_impl(
             reason: "the surface fit produced non-finite coefficients".into(),
         });
     }
-    Ok(HeightField { a, b, coef: rhs })
+    if pinned > 0 {
+        for (k, c) in rhs.iter_mut().enumerate() {
+            if is_pinned(k) {
+                *c = 0.0;
+            }
+        }
+    }
+    Ok(HeightField {
+        a,
+        b,
+        coef: rhs,
+        detail: Vec::new(),
+    })
 }
 
 /// One data sample's B-spline products: first coefficient `base` (`ia·nb + ib`), height,
