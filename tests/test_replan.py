@@ -188,7 +188,7 @@ def test_surface_replanner_follows_a_known_offset_and_slope(rig) -> None:  # typ
     assert res.offset_m == pytest.approx(a_true, abs=3e-4)
     assert b_fit == pytest.approx(b_true, abs=3e-3)
     T = np.asarray(scene.T_base_camera)
-    want = plan_stroke(  # the replanner's own penalty rule (the global one)
+    want = plan_stroke(  # the replanner's own rule (the global penalty, no detail patches)
         moved,
         rp.intrinsics,
         rp.start_px,
@@ -196,6 +196,7 @@ def test_surface_replanner_follows_a_known_offset_and_slope(rig) -> None:  # typ
         T_robot_camera=T,
         press_depth_m=0.005,
         local_penalty=False,
+        detail_threshold=0.0,
     )
     got = rp.surface_poses(res.offset_m, b_fit)
     # the displaced plan starts where the start pixel's ray meets the moved back: compare at

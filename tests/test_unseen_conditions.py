@@ -153,13 +153,14 @@ def test_a_stroke_whose_last_step_is_a_sliver_is_still_followed() -> None:
 
     scene, data, cam, rp, plan, depth = _breathing_reference(SceneConfig(camera_side_m=0.15))
     try:
-        raw = plan_stroke(  # the replanner's rule: the global penalty
+        raw = plan_stroke(  # the replanner's rule: the global penalty, no detail patches
             depth,
             rp.intrinsics,
             rp.start_px,
             rp.end_px,
             T_robot_camera=rp.T_robot_camera,
             local_penalty=False,
+            detail_threshold=0.0,
         )
         w = np.asarray(raw.waypoints_camera)
         steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
