@@ -227,6 +227,19 @@ pub enum Error {
         /// The image direction of the missing side: `left`, `right`, `top` or `bottom`.
         towards: &'static str,
     },
+    /// The arm itself hides the back around the path from the camera: the band's pixels there
+    /// are the arm's own (the self-filter's veto), so the back's shape and edge are unseen.
+    #[error("the arm hides the back from the camera for {length_m:.3} m from {at_m:.3} m along the path, {where_} ({share_pct:.0} % of the band's pixels there are the arm's own, by the self-filter): the camera cannot see the back there — move the arm out of the view, or the path")]
+    ArmInView {
+        /// Where the stretch begins (metres along the path from its start pixel).
+        at_m: f64,
+        /// How long it is (metres).
+        length_m: f64,
+        /// Where: `on the path`, or `on the image's left side of it` (right, top, bottom).
+        where_: String,
+        /// Share of the stretch's band pixels (on that side) the self-filter vetoed (%).
+        share_pct: f64,
+    },
     /// The depth around the path is far noisier than a depth camera's stereo noise.
     #[error("the depth around the path is too noisy to trust the back's shape: the surface fit's residual scale is {:.1} mm (at most {:.1} mm; one D435 frame reads about 1 mm at 0.55 m), the path's median depth {depth_m:.2} m — is the path on the back, not on what lies behind it? Else check the camera's view (sunlight, distance, exposure) or average frames", scale_m * 1e3, max_noise_m * 1e3)]
     TooNoisy {
@@ -420,6 +433,7 @@ impl Error {
             | Error::OffSurface { .. }
             | Error::TightBend { .. }
             | Error::NearEdge { .. }
+            | Error::ArmInView { .. }
             | Error::TooNoisy { .. }
             | Error::DepthOutOfRange { unit: false, .. } => ErrorKind::Fit,
             Error::Unreachable { .. }

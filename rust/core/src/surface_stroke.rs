@@ -546,6 +546,71 @@ mod tests {
         );
     }
 
+    #[test]
+    fn the_arm_hiding_the_band_is_named_not_taken_for_the_backs_edge() {
+        // A flat back at 0.6 m filling the view; the self-filter vetoes the arm's pixels.
+        let k = intr();
+        let d = Array2::from_elem((k.height, k.width), 0.6f32);
+        let view = DepthView::Metres(d.view());
+        let cfg = SurfacePlanConfig::default();
+        let u0 = 150.0;
+        let path = [[u0, 30.0], [u0, 210.0]];
+        let px_per_m = k.fx / 0.6;
+        // Beside the path: everything 0.5 cm or more to the right of it (image x).
+        let x_edge = (u0 - k.ppx) / k.fx * 0.6 + 0.005;
+        let beside = |p: &[f64; 3]| p[0] < x_edge;
+        let err = plan_surface_stroke(&view, &k, &path, &cfg, Some(&beside)).unwrap_err();
+        match &err {
+            Error::ArmInView {
+                where_, share_pct, ..
+            } => {
+                assert!(where_.contains("right"), "{err}");
+                assert!(*share_pct > 99.0, "{err}");
+            }
+            _ => panic!("{err}"),
+        }
+        assert_eq!(err.kind(), crate::error::ErrorKind::Fit);
+        assert!(err.to_string().contains("the arm hides the back"), "{err}");
+        // Across the path: rows 100..130 vetoed over the whole band.
+        let y0 = (100.0 - k.ppy) / k.fy * 0.6;
+        let y1 = (130.0 - k.ppy) / k.fy * 0.6;
+        let across = |p: &[f64; 3]| !(p[1] > y0 && p[1] < y1);
+        let err = plan_surface_stroke(&view, &k, &path, &cfg, Some(&across)).unwrap_err();
+        match &err {
+            Error::ArmInView {
+                where_, length_m, ..
+            } => {
+                assert_eq!(where_, "on the path", "{err}");
+                assert!((length_m - 30.0 / px_per_m).abs() < 0.01, "{err}");
+            }
+            _ => panic!("{err}"),
+        }
+        // The same pixels as holes, no filter: the back's edge and a gap, as before.
+        let mut holes = d.clone();
+        for ((v, u), z) in holes.indexed_iter_mut() {
+            let p = [
+                (u as f64 - k.ppx) / k.fx * 0.6,
+                (v as f64 - k.ppy) / k.fy * 0.6,
+                0.6,
+            ];
+            if !beside(&p) {
+                *z = 0.0;
+            }
+        }
+        let view = DepthView::Metres(holes.view());
+        let err = plan_surface_stroke(&view, &k, &path, &cfg, None).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                Error::NearEdge {
+                    towards: "right",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
+
     /// A flat back at 0.6 m left of column `edge`, the wall at 1.6 m right of it.
     fn back_and_wall(k: &Intrinsics, edge: usize) -> Array2<f32> {
         Array2::from_shape_fn(

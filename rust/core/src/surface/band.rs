@@ -61,25 +61,37 @@ impl<'a, 'd> Sampler<'a, 'd> {
 
     #[inline(always)]
     fn sample(&self, u: f64, v: f64, z_at: &impl Fn(usize, usize) -> f64) -> Option<[f64; 3]> {
+        self.sample_or_veto(u, v, z_at).ok()
+    }
+
+    /// [`Self::sample`], telling a point the `keep` filter vetoed (`Err(true)`: the arm's
+    /// own pixel) from a hole (`Err(false)`).
+    #[inline(always)]
+    fn sample_or_veto(
+        &self,
+        u: f64,
+        v: f64,
+        z_at: &impl Fn(usize, usize) -> f64,
+    ) -> std::result::Result<[f64; 3], bool> {
         // Nearest pixel; the cast truncates, which is rounding for u, v > −0.5 (and avoids a
         // libm call per pixel). NaN fails the test. Through i64 (the cheaper conversion):
         // the same index below 2⁶³, and beyond it one the image does not hold either way.
         if !(u > -0.5 && v > -0.5) {
-            return None;
+            return Err(false);
         }
         let (iu, iv) = ((u + 0.5) as i64 as usize, (v + 0.5) as i64 as usize);
         if iu >= self.ray_x.len() || iv >= self.ray_y.len() {
-            return None;
+            return Err(false);
         }
         // 0 is "no depth" (a raw 0 scales to 0); NaN fails every comparison.
         let z = z_at(iv, iu);
         if !(z > 0.0 && self.range.accepts(z)) {
-            return None;
+            return Err(false);
         }
         let p = [self.ray_x[iu] * z, self.ray_y[iv] * z, z];
         match self.keep {
-            Some(k) if !k(&p) => None,
-            _ => Some(p),
+            Some(k) if !k(&p) => Err(true),
+            _ => Ok(p),
         }
     }
 }
@@ -94,6 +106,9 @@ pub(super) struct Lattice {
     pub p: Vec<[f64; 3]>,
     /// Samples with valid depth.
     pub n_valid: usize,
+    /// Per sample, whether the `keep` filter vetoed it (the arm's own pixel); empty when no
+    /// filter was given.
+    pub vetoed: Vec<bool>,
 }
 
 impl Lattice {
@@ -150,12 +165,32 @@ impl Lattice {
         let mut n_valid = 0;
         let hole = [f64::NAN; 3];
         let mut cursor = 0;
+        let mut vetoed = Vec::new();
+        if sampler.keep.is_some() {
+            vetoed.reserve(ni * nj);
+        }
         for i in 0..ni {
             let (c, t) = curve.at_from(i as f64 * stride, &mut cursor);
             let across = [-t[1], t[0]];
             for j in -half..=half {
                 let d = j as f64 * stride;
-                match sampler.sample(c[0] + d * across[0], c[1] + d * across[1], z_at) {
+                let (u, v) = (c[0] + d * across[0], c[1] + d * across[1]);
+                if sampler.keep.is_some() {
+                    // The arm's own pixels recorded, to say so when they hide the back.
+                    match sampler.sample_or_veto(u, v, z_at) {
+                        Ok(q) => {
+                            n_valid += 1;
+                            p.push(q);
+                            vetoed.push(false);
+                        }
+                        Err(by_filter) => {
+                            p.push(hole);
+                            vetoed.push(by_filter);
+                        }
+                    }
+                    continue;
+                }
+                match sampler.sample(u, v, z_at) {
                     Some(q) => {
                         n_valid += 1;
                         p.push(q);
@@ -170,6 +205,7 @@ impl Lattice {
             half,
             p,
             n_valid,
+            vetoed,
         }
     }
 
@@ -419,6 +455,7 @@ mod tests {
             half: (nj / 2) as i64,
             p,
             n_valid,
+            vetoed: Vec::new(),
         }
     }
 

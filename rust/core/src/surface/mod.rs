@@ -582,28 +582,50 @@ impl Surface {
                 .collect()
         };
         let m_per_station = stride / px_per_m;
-        let longest_gap_m = |covered: &[bool]| {
+        // The longest gap (metres) and the stations it spans (all of them when none is
+        // covered).
+        let longest_gap = |covered: &[bool]| -> (f64, std::ops::Range<usize>) {
             let inside = &covered[i0..=i1];
             let (Some(a), Some(b)) = (
                 inside.iter().position(|&c| c),
                 inside.iter().rposition(|&c| c),
             ) else {
-                return f64::INFINITY;
+                return (f64::INFINITY, i0..i1 + 1);
             };
-            let (mut run, mut longest) = (0usize, 0usize);
-            for &c in &inside[a..=b] {
+            let (mut run, mut longest, mut end) = (0usize, 0usize, a);
+            for (k, &c) in inside[a..=b].iter().enumerate() {
                 run = if c { 0 } else { run + 1 };
-                longest = longest.max(run);
+                if run > longest {
+                    (longest, end) = (run, a + k + 1);
+                }
             }
-            (longest + 1) as f64 * m_per_station
+            (
+                (longest + 1) as f64 * m_per_station,
+                i0 + end - longest..i0 + end,
+            )
+        };
+        // A gap the arm's own pixels make is the arm in the camera's view, not the back's.
+        let arm_gap = |gap_m: f64, stations: std::ops::Range<usize>| -> Error {
+            let at_m = stations.start.saturating_sub(i0) as f64 * m_per_station;
+            match arm_share(&lattice.vetoed, &weight, nj, stations, &|jj| {
+                near_cols.contains(&jj)
+            }) {
+                Some(share) => Error::ArmInView {
+                    at_m,
+                    length_m: gap_m,
+                    where_: "on the path".into(),
+                    share_pct: 100.0 * share,
+                },
+                None => Error::DataGap {
+                    gap_m,
+                    max_gap_m: config.max_gap_m,
+                },
+            }
         };
         // A stretch without any depth at all is a gap, whichever region the data belong to.
-        let seen = longest_gap_m(&coverage(&|k| !local[k][2].is_nan()));
+        let (seen, stations) = longest_gap(&coverage(&|k| !local[k][2].is_nan()));
         if seen > config.max_gap_m {
-            return Err(Error::DataGap {
-                gap_m: seen,
-                max_gap_m: config.max_gap_m,
-            });
+            return Err(arm_gap(seen, stations));
         }
         let covered = coverage(&|k| weight[k] > 0.0);
         let first = covered.iter().position(|&c| c);
@@ -628,15 +650,13 @@ impl Surface {
                 });
             }
         }
-        let max_gap_m = longest_gap_m(&covered);
+        let (max_gap_m, stations) = longest_gap(&covered);
         if max_gap_m > config.max_gap_m {
-            return Err(Error::DataGap {
-                gap_m: max_gap_m,
-                max_gap_m: config.max_gap_m,
-            });
+            return Err(arm_gap(max_gap_m, stations));
         }
         if let Some(e) = edge_check(
             &weight,
+            &lattice.vetoed,
             &config,
             i0,
             i1,
@@ -735,6 +755,7 @@ fn scaled_penalty(penalty: f64, adaptive: bool, mad_m: f64) -> f64 {
 #[allow(clippy::too_many_arguments)]
 fn edge_check(
     weight: &[f64],
+    vetoed: &[bool],
     config: &SurfaceConfig,
     i0: usize,
     i1: usize,
@@ -790,12 +811,54 @@ fn edge_check(
     } else {
         "top"
     };
+    let at_m = first.saturating_sub(i0) as f64 * m_per_station;
+    let far_side = |jj: usize| {
+        if side == 0 {
+            jj <= h - reach
+        } else {
+            jj >= h + reach
+        }
+    };
+    if let Some(share) = arm_share(vetoed, weight, nj, first..first + run, &far_side) {
+        return Some(Error::ArmInView {
+            at_m,
+            length_m,
+            where_: format!("on the image's {towards} side of it"),
+            share_pct: 100.0 * share,
+        });
+    }
     Some(Error::NearEdge {
-        at_m: first.saturating_sub(i0) as f64 * m_per_station,
+        at_m,
         length_m,
         edge_margin_m: config.edge_margin_m,
         towards,
     })
+}
+
+/// When the self-filter's veto (`vetoed`, per lattice sample; empty without a filter) is the
+/// main reason samples of `stations` × the columns `cols` hold no inlier (at least half of
+/// those without one are the arm's), that share; else None.
+fn arm_share(
+    vetoed: &[bool],
+    weight: &[f64],
+    nj: usize,
+    stations: std::ops::Range<usize>,
+    cols: &dyn Fn(usize) -> bool,
+) -> Option<f64> {
+    if vetoed.is_empty() {
+        return None;
+    }
+    let (mut unsupported, mut arm) = (0usize, 0usize);
+    for i in stations {
+        for jj in (0..nj).filter(|&jj| cols(jj)) {
+            let k = i * nj + jj;
+            if k < weight.len() && weight[k] <= 0.0 {
+                unsupported += 1;
+                arm += vetoed[k] as usize;
+            }
+        }
+    }
+    (unsupported > 0 && 2 * arm >= unsupported).then(|| arm as f64 / unsupported as f64)
 }
 
 /// Whether lattice column `jj` (of `2·half + 1`) lies in the inner half of the band.
