@@ -4,6 +4,8 @@ its fix."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from backstroke.cli import build_parser, main
@@ -122,3 +124,17 @@ def test_a_return_across_a_wrist_singularity_goes_home_and_back(tmp_path: object
     r = json.loads((out / "report.json").read_text())["surface"]
     assert r["strokes"] == 2 and not r["stopped"]
     assert r["theta_error_mean_deg"] < 1.0 and r["contact_lost_s"] == 0.0
+
+
+def test_the_arm_in_front_of_the_band_is_named_not_taken_for_the_backs_edge(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Before: refused with "the back ends within 0.015 m of it on the image's left side": the
+    arm at this stroke's home stands 16 cm from the lens, nearer than the D435 reads, so the
+    band beside the path holds holes the planner took for the back's edge."""
+    argv = ["demo", "--body", "sample:male_middle_average_seated", "--stroke-length-mm", "350"]
+    argv += ["--method", "surface", "--strokes", "1", "--speed", "medium", "--out", str(tmp_path)]
+    assert main(argv) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "the camera cannot see the back around the stroke" in last
+    assert "the arm at home (upper_arm_link) is in the way of" in last

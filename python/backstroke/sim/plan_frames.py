@@ -82,6 +82,52 @@ def check_view(scene: Scene, data: mujoco.MjData) -> None:
         )
 
 
+def arm_in_band(
+    scene: Scene,
+    data: mujoco.MjData,
+    start_px: tuple[float, float],
+    end_px: tuple[float, float],
+    half_px: float,
+    step_px: float = 4.0,
+) -> tuple[str, float] | None:
+    """Whether the arm, where ``data`` has it, stands between the D435 and the band of pixels
+    within ``half_px`` of the image segment ``start_px``–``end_px``: rays through a grid of
+    those pixels (``step_px`` apart) from the lens; the arm link hit first most often and the
+    share of the rays it hides, or None when no ray meets the arm first. A link nearer the
+    lens than the D435 reads leaves holes, not depth, so the planner alone cannot tell the
+    arm from the back's edge."""
+    m = scene.model
+    mujoco.mj_forward(m, data)
+    k = scene.intrinsics()
+    T = np.asarray(scene.T_world_camera, dtype=np.float64)
+    eye = T[:3, 3]
+    body = {scene.back_geom, scene.person_geom}
+    a, b = np.asarray(start_px, dtype=np.float64), np.asarray(end_px, dtype=np.float64)
+    length = float(np.linalg.norm(b - a))
+    along = (b - a) / max(length, 1e-9)
+    across = np.array([-along[1], along[0]])
+    hits: dict[str, int] = {}
+    total = 0
+    gid = np.zeros(1, np.int32)
+    for s in np.arange(0.0, length + 1e-9, step_px):
+        for t in np.arange(-half_px, half_px + 1e-9, step_px):
+            u, v = a + s * along + t * across
+            ray = T[:3, :3] @ np.array([(u - k.ppx) / k.fx, (v - k.ppy) / k.fy, 1.0])
+            ray /= np.linalg.norm(ray)
+            total += 1
+            mujoco.mj_ray(m, data, eye + _LENS_CLEARANCE_M * ray, ray, None, 1, -1, gid)
+            g = int(gid[0])
+            if g < 0 or g in body or int(m.geom_bodyid[g]) == 0:
+                continue
+            bid = int(m.geom_bodyid[g])
+            key = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, bid) or f"body {bid}"
+            hits[key] = hits.get(key, 0) + 1
+    if not hits:
+        return None
+    name = max(hits, key=lambda n: hits[n])
+    return name, sum(hits.values()) / max(total, 1)
+
+
 def capture_plan_frames(
     scene: Scene,
     camera: DepthCamera,

@@ -20,9 +20,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError
+from ..camera import Intrinsics
+from ..errors import FitError, InputError
 from ..force_loop import ForceFault
-from ..plan import METHODS, StrokePlan, plan_stroke
+from ..plan import DEFAULT_BAND_M, METHODS, StrokePlan, plan_stroke
 from ..still import DEFAULT_MAX_MOTION_M, DEFAULT_PLAN_FRAMES, PlanDepth
 from ..synthetic import DepthNoise
 from .clearance import body_mesh_base, check_clearance, fixture_contact, fixture_geoms
@@ -30,7 +31,7 @@ from .controller import ControllerGains, JointController
 from .depth_camera import D435_NOISE, DepthCamera, DepthFrame
 from .force_control import ForceControlConfig, ForceRecord, ForceSupervisor, OffsetController
 from .kinematics import ArmKinematics
-from .plan_frames import capture_plan_frames, validate_plan_frames
+from .plan_frames import arm_in_band, capture_plan_frames, validate_plan_frames
 from .scene import Scene, SceneConfig, build_scene
 from .segments import (
     SegmentPlanner,
@@ -271,6 +272,30 @@ def _stroke_start_end(
     return cfg.start_px or px[0], cfg.end_px or px[1]
 
 
+def _arm_hides_band(
+    scene: Scene,
+    data: mujoco.MjData,
+    k: Intrinsics,
+    start_px: tuple[float, float],
+    end_px: tuple[float, float],
+    error: FitError,
+) -> FitError:
+    """``error``, the plan's refusal, or the truer one when the arm at home stands between the
+    camera and the band around the stroke: the planner sees only holes there (a link nearer
+    than the D435 reads) and takes them for the back's edge or a gap."""
+    depth_m = float(np.linalg.norm(scene.T_world_camera[:3, 3] - scene.markers_world_m.mean(0)))
+    half_px = DEFAULT_BAND_M * 0.5 * (k.fx + k.fy) / max(depth_m, 1e-3)
+    hidden = arm_in_band(scene, data, start_px, end_px, half_px)
+    if hidden is None:
+        return error
+    name, share = hidden
+    return FitError(
+        f"the camera cannot see the back around the stroke: the arm at home ({name}) is in the "
+        f"way of {100 * share:.0f} % of the band the surface is fitted on, and the planner "
+        f"refused what was left ({error}) — move the stroke, the body or the arm's home"
+    )
+
+
 def run_session(
     config: SessionConfig | None = None,
     *,
@@ -311,17 +336,20 @@ def run_session(
     T_used = perturb(
         scene.T_base_camera, cfg.calibration_error_m, cfg.calibration_error_rad, cfg.seed
     )
-    plan = plan_stroke(
-        seen.depth,
-        frame.intrinsics,
-        start_px,
-        end_px,
-        method=cfg.method,
-        step_m=0.001,
-        band_px=cfg.band_px,
-        T_robot_camera=T_used,
-        press_depth_m=cfg.press_depth_m,
-    )
+    try:
+        plan = plan_stroke(
+            seen.depth,
+            frame.intrinsics,
+            start_px,
+            end_px,
+            method=cfg.method,
+            step_m=0.001,
+            band_px=cfg.band_px,
+            T_robot_camera=T_used,
+            press_depth_m=cfg.press_depth_m,
+        )
+    except FitError as e:
+        raise _arm_hides_band(scene, data, frame.intrinsics, start_px, end_px, e) from None
 
     # joint trajectories of one stroke cycle
     kin = ArmKinematics(scene)
