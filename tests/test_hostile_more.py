@@ -34,9 +34,8 @@ def sample() -> backstroke.Sample:
     return backstroke.load_sample()
 
 
-@pytest.fixture(scope="module")
-def plan_doc(sample: backstroke.Sample) -> dict[str, Any]:
-    """A robot-frame plan with joints, as `backstroke plan --sample --ik` writes it."""
+def _robot_plan(sample: backstroke.Sample) -> tuple[UR3e, backstroke.StrokePlan]:
+    """The sample's arm and its robot-frame plan."""
     arm = UR3e(tcp=sample.T_flange_tcp)
     plan = backstroke.plan_stroke(
         sample.depth,
@@ -45,6 +44,13 @@ def plan_doc(sample: backstroke.Sample) -> dict[str, Any]:
         sample.end_px,
         T_robot_camera=sample.T_robot_camera,
     )
+    return arm, plan
+
+
+@pytest.fixture(scope="module")
+def plan_doc(sample: backstroke.Sample) -> dict[str, Any]:
+    """A robot-frame plan with joints, as `backstroke plan --sample --ik` writes it."""
+    arm, plan = _robot_plan(sample)
     doc = plan.to_json()
     doc["joints"] = arm.ik_path(plan.poses, STROKE_SEED_RAD).tolist()
     doc["T_flange_tcp"] = arm.T_flange_tcp.tolist()
@@ -177,14 +183,7 @@ def test_an_export_too_sparse_for_a_controller_to_follow_is_refused(
 ) -> None:
     # 1e-9 points/s wrote 2 points 10.8 s apart "within the URDF's limits": a controller
     # interpolating them swung the TCP 67 mm off the stroke
-    arm = UR3e(tcp=sample.T_flange_tcp)
-    plan = backstroke.plan_stroke(
-        sample.depth,
-        sample.intrinsics,
-        sample.start_px,
-        sample.end_px,
-        T_robot_camera=sample.T_robot_camera,
-    )
+    arm, plan = _robot_plan(sample)
     if ok:
         traj = stroke_trajectory(plan, arm, STROKE_SEED_RAD, 0.028, rate_hz=rate_hz)
         assert len(traj) > 10

@@ -599,6 +599,10 @@ mod tests {
         }
         let view = DepthView::Metres(holes.view());
         let err = plan_surface_stroke(&view, &k, &path, &cfg, None).unwrap_err();
+        assert_near_edge_right(&err);
+    }
+
+    fn assert_near_edge_right(err: &Error) {
         assert!(
             matches!(
                 err,
@@ -648,16 +652,7 @@ mod tests {
             [b, a]
         };
         let err = plan_surface_stroke(&view, &k, &back, &cfg, None).unwrap_err();
-        assert!(
-            matches!(
-                err,
-                Error::NearEdge {
-                    towards: "right",
-                    ..
-                }
-            ),
-            "{err}"
-        );
+        assert_near_edge_right(&err);
         let off = SurfacePlanConfig {
             surface: SurfaceConfig {
                 edge_margin_m: 0.0,
