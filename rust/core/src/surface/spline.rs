@@ -448,6 +448,18 @@ pub fn fit_detail(
 /// intervals: the three outer basis functions reach past the grid's edge).
 const PINNED_RINGS: usize = 3;
 
+/// One fit's inputs: the grid, the binned samples, the relative penalty, the local penalty's
+/// factors (if any) and the rings of coefficients held at zero.
+#[derive(Clone, Copy)]
+struct Problem<'s> {
+    a: Axis,
+    b: Axis,
+    samples: &'s [Sample],
+    lambda: f64,
+    factors: Option<&'s [f64]>,
+    pinned: usize,
+}
+
 /// [`fit_into`], the outer `pinned` rings of coefficients held at zero.
 fn fit_pinned(
     a: Axis,
@@ -458,38 +470,38 @@ fn fit_pinned(
     pinned: usize,
     band: &mut Vec<f64>,
 ) -> Result<HeightField> {
+    let problem = Problem {
+        a,
+        b,
+        samples,
+        lambda,
+        factors,
+        pinned,
+    };
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { fit_avx2(a, b, samples, lambda, factors, pinned, band) };
+        return unsafe { fit_avx2(problem, band) };
     }
-    fit_impl(a, b, samples, lambda, factors, pinned, band)
+    fit_impl(problem, band)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn fit_avx2(
-    a: Axis,
-    b: Axis,
-    samples: &[Sample],
-    lambda: f64,
-    factors: Option<&[f64]>,
-    pinned: usize,
-    band: &mut Vec<f64>,
-) -> Result<HeightField> {
-    fit_impl(a, b, samples, lambda, factors, pinned, band)
+fn fit_avx2(problem: Problem<'_>, band: &mut Vec<f64>) -> Result<HeightField> {
+    fit_impl(problem, band)
 }
 
 #[inline(always)]
-fn fit_impl(
-    a: Axis,
-    b: Axis,
-    samples: &[Sample],
-    lambda: f64,
-    factors: Option<&[f64]>,
-    pinned: usize,
-    band: &mut Vec<f64>,
-) -> Result<HeightField> {
+fn fit_impl(problem: Problem<'_>, band: &mut Vec<f64>) -> Result<HeightField> {
+    let Problem {
+        a,
+        b,
+        samples,
+        lambda,
+        factors,
+        pinned,
+    } = problem;
     let (na, nb) = (a.len(), b.len());
     let n = na * nb;
     if factors.is_some_and(|f| f.len() != n) {
