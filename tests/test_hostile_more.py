@@ -291,3 +291,11 @@ def test_a_plan_file_without_a_frame_says_so(
     (tmp_path / "p.json").write_text(json.dumps(doc))
     # it read "is in the None frame"
     _refused(capsys, ["run", str(tmp_path / "p.json"), "--dry-run"], "names no 'frame'")
+
+
+@pytest.mark.parametrize(("fx", "fy"), [(400.0, 4000.0), (4000.0, 400.0), (400.0, 190.0)])
+def test_focal_lengths_of_far_from_square_pixels_are_refused(fx: float, fy: float) -> None:
+    # fy = 10·fx had been refused as "the back bends too tightly" (the band sized with one f)
+    with pytest.raises(backstroke.InputError, match=r"fy / fx = .*pixels are near square"):
+        backstroke.Intrinsics(848, 480, fx, fy, 424.0, 240.0)
+    backstroke.Intrinsics(848, 480, fx, fx * 1.01, 424.0, 240.0)  # a real camera's 1 %

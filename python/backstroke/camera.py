@@ -39,6 +39,10 @@ DEFAULT_MIN_DEPTH_M = 0.1
 DEFAULT_MAX_DEPTH_M = 10.0
 
 
+#: Smallest accepted ``fy / fx`` (and, inverted, the largest): real depth cameras read 1.00.
+MIN_PIXEL_ASPECT = 0.5
+
+
 @dataclass(frozen=True)
 class Intrinsics:
     """Pinhole intrinsics of a rectified depth stream.
@@ -75,6 +79,16 @@ class Intrinsics:
             value = getattr(self, name)
             if not _is_real(value) or not (math.isfinite(value) and value > 0):
                 raise InputError(f"intrinsics: {name} must be finite and > 0, got {short(value)}")
+        # A depth camera's pixels are square to a percent or so (the D435's fy/fx is 1.000 to
+        # three digits); fy = 10·fx was refused for a false reason ("the back bends too
+        # tightly"): the surface sizes its band with one focal length for both axes.
+        ratio = float(self.fy) / float(self.fx)
+        if not MIN_PIXEL_ASPECT <= ratio <= 1.0 / MIN_PIXEL_ASPECT:
+            raise InputError(
+                f"intrinsics: fy / fx = {ratio:.3g} (fx {float(self.fx):g} px, fy "
+                f"{float(self.fy):g} px): a depth camera's pixels are near square — are the focal "
+                "lengths from this stream, in pixels, and not swapped with another field?"
+            )
         for name in ("ppx", "ppy"):
             value = getattr(self, name)
             if not _is_real(value) or not math.isfinite(value):
