@@ -165,37 +165,26 @@ impl Lattice {
         let mut n_valid = 0;
         let hole = [f64::NAN; 3];
         let mut cursor = 0;
-        let mut vetoed = Vec::new();
-        if sampler.keep.is_some() {
-            vetoed.reserve(ni * nj);
-        }
+        // The arm's own pixels are recorded (with a filter only), to say so when they hide the
+        // back.
+        let track = sampler.keep.is_some();
+        let mut vetoed = Vec::with_capacity(if track { ni * nj } else { 0 });
         for i in 0..ni {
             let (c, t) = curve.at_from(i as f64 * stride, &mut cursor);
             let across = [-t[1], t[0]];
             for j in -half..=half {
                 let d = j as f64 * stride;
-                let (u, v) = (c[0] + d * across[0], c[1] + d * across[1]);
-                if sampler.keep.is_some() {
-                    // The arm's own pixels recorded, to say so when they hide the back.
-                    match sampler.sample_or_veto(u, v, z_at) {
-                        Ok(q) => {
-                            n_valid += 1;
-                            p.push(q);
-                            vetoed.push(false);
-                        }
-                        Err(by_filter) => {
-                            p.push(hole);
-                            vetoed.push(by_filter);
-                        }
-                    }
-                    continue;
+                let sample =
+                    sampler.sample_or_veto(c[0] + d * across[0], c[1] + d * across[1], z_at);
+                if track {
+                    vetoed.push(sample == Err(true));
                 }
-                match sampler.sample(u, v, z_at) {
-                    Some(q) => {
+                match sample {
+                    Ok(q) => {
                         n_valid += 1;
                         p.push(q);
                     }
-                    None => p.push(hole),
+                    Err(_) => p.push(hole),
                 }
             }
         }

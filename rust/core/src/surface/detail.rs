@@ -16,7 +16,7 @@
 //! [`SurfaceConfig::detail_threshold`](super::SurfaceConfig::detail_threshold) flags its bins,
 //! and each connected group of flagged bins, grown by a knot, gets one patch.
 
-use super::robust::Bins;
+use super::robust::{Accumulator, Bins};
 use super::spline::{self, Axis, HeightField, Sample};
 use crate::error::Result;
 
@@ -89,7 +89,7 @@ fn flag(
     // r̄·√W per bin (NaN: not tested).
     let mut zb = vec![f64::NAN; n0 * n1];
     for s in samples.iter().filter(|s| s[3] >= MIN_BIN_WEIGHT) {
-        let r = s[2] - field.height(s[0], s[1]);
+        let r = s[2] - field.eval(s[0], s[1])[0];
         zb[bins.cell(&[s[0], s[1], 0.0]) as usize] = r * s[3].sqrt();
     }
     let mut mags: Vec<f64> = zb
@@ -164,8 +164,10 @@ fn groups(flagged: &[bool], n0: usize, n1: usize, bins: &Bins) -> Vec<[[f64; 2];
 /// The groups' boxes grown by the margin to at least the smallest side, clipped to the
 /// field's grid, and merged where they overlap.
 fn merged(boxes: Vec<[[f64; 2]; 2]>, knot: f64, field: &HeightField) -> Vec<[[f64; 2]; 2]> {
-    let extent = |x: &Axis| (x.origin_m, x.origin_m + x.intervals as f64 * x.knot_m);
-    let limits = [extent(&field.a), extent(&field.b)];
+    let limits = [
+        (field.a.origin_m, field.a.end_m()),
+        (field.b.origin_m, field.b.end_m()),
+    ];
     let grow = |[lo, hi]: [[f64; 2]; 2]| -> [[f64; 2]; 2] {
         let mut out = [[0.0; 2]; 2];
         for d in 0..2 {
@@ -209,8 +211,8 @@ fn merged(boxes: Vec<[[f64; 2]; 2]>, knot: f64, field: &HeightField) -> Vec<[[f6
     rects
 }
 
-/// The weighted samples inside the grid `ax × bx`, binned (cell means) and given as their
-/// residuals against `field` at the cell means, in cell order.
+/// The weighted samples inside the grid `ax × bx`, binned (cell means, in cell order, as the
+/// fit's own bins) and given as their residuals against `field` at the cell means.
 fn residual_samples(
     field: &HeightField,
     ax: Axis,
@@ -218,37 +220,21 @@ fn residual_samples(
     local: &[[f64; 3]],
     weight: &[f64],
 ) -> Vec<Sample> {
-    let size = DETAIL_BIN_KNOTS * ax.knot_m;
-    let n = [
-        ((ax.intervals as f64 * ax.knot_m / size).ceil() as usize).max(1),
-        ((bx.intervals as f64 * bx.knot_m / size).ceil() as usize).max(1),
-    ];
-    let (a0, b0) = (ax.origin_m, bx.origin_m);
-    let (a1, b1) = (
-        a0 + ax.intervals as f64 * ax.knot_m,
-        b0 + bx.intervals as f64 * bx.knot_m,
-    );
-    let mut sums = vec![[0.0f64; 4]; n[0] * n[1]];
+    let bins = Bins::new(ax, bx, DETAIL_BIN_KNOTS * ax.knot_m);
+    let mut acc = Accumulator::new(&bins, Vec::new());
+    let (a0, a1, b0, b1) = (ax.origin_m, ax.end_m(), bx.origin_m, bx.end_m());
     for (q, &w) in local.iter().zip(weight) {
         // NaN (a hole) fails every comparison.
-        if !(w > 0.0 && q[0] > a0 && q[0] < a1 && q[1] > b0 && q[1] < b1) {
-            continue;
+        if w > 0.0 && q[0] > a0 && q[0] < a1 && q[1] > b0 && q[1] < b1 {
+            acc.add(bins.cell(q), q, w);
         }
-        let i = (((q[0] - a0) / size) as usize).min(n[0] - 1);
-        let j = (((q[1] - b0) / size) as usize).min(n[1] - 1);
-        let c = &mut sums[i * n[1] + j];
-        c[0] += w * q[0];
-        c[1] += w * q[1];
-        c[2] += w * q[2];
-        c[3] += w;
     }
-    sums.iter()
-        .filter(|c| c[3] > 0.0)
-        .map(|c| {
-            let (a, b) = (c[0] / c[3], c[1] / c[3]);
-            [a, b, c[2] / c[3] - field.height(a, b), c[3]]
-        })
-        .collect()
+    let mut out = Vec::new();
+    acc.take_into(&mut out);
+    for s in &mut out {
+        s[2] -= field.eval(s[0], s[1])[0];
+    }
+    out
 }
 
 #[cfg(test)]
@@ -337,7 +323,7 @@ mod tests {
         let f = spline::fit_detail(ax, bx, &grid(0.03, bump), 1e-4, &mut Vec::new()).unwrap();
         let [h, _, _] = f.eval(0.015, 0.015);
         assert!((h - 0.001).abs() < 1e-4, "{h}");
-        let (lo, hi) = (ax.origin_m, ax.origin_m + ax.intervals as f64 * ax.knot_m);
+        let (lo, hi) = (ax.origin_m, ax.end_m());
         for t in [0.0, 0.3, 0.5, 0.9] {
             let x = lo + t * (hi - lo);
             for p in [[lo, x], [hi, x], [x, lo], [x, hi]] {

@@ -77,6 +77,14 @@ pub const PENALTY_MIN_SCALE_M: f64 = 0.0001;
 /// 0.5–0.7 m, where it measured 0.005–0.010° worse) as the global rule has them.
 pub const LOCAL_PENALTY_MAX_SCALE_M: f64 = 0.00075;
 
+/// Whether a residual scale `mad_m` is an averaged frame's: above the penalty's floor (exact
+/// depth, whose residual structure is the rendering's facets) and below
+/// [`LOCAL_PENALTY_MAX_SCALE_M`] (a single frame, whose structure is its noise). The local
+/// penalty and the finer detail act there only, where the penalty's bias sets the error.
+fn averaged_frame(mad_m: f64) -> bool {
+    mad_m > PENALTY_MIN_SCALE_M && mad_m < LOCAL_PENALTY_MAX_SCALE_M
+}
+
 /// The buffers of one thread's fits, kept between fits: the band's ~20,000 samples fill
 /// half-megabyte arrays, which fresh allocations would page-fault in anew on every fit.
 #[derive(Default)]
@@ -608,7 +616,7 @@ impl Surface {
         let arm_gap = |gap_m: f64, stations: std::ops::Range<usize>| -> Error {
             let at_m = stations.start.saturating_sub(i0) as f64 * m_per_station;
             match arm_share(&lattice.vetoed, &weight, nj, stations, &|jj| {
-                near_cols.contains(&jj)
+                lattice_near(jj, half)
             }) {
                 Some(share) => Error::ArmInView {
                     at_m,
@@ -673,10 +681,7 @@ impl Surface {
         // the error: averaged frames. A single frame's residual pattern is mostly its noise (on
         // the accuracy bench's single frames the patches it set off raised maxima up to
         // 0.9°), exact depth's the rendering's facets.
-        if config.detail_threshold > 0.0
-            && mad_m > PENALTY_MIN_SCALE_M
-            && mad_m < LOCAL_PENALTY_MAX_SCALE_M
-        {
+        if config.detail_threshold > 0.0 && averaged_frame(mad_m) {
             // The detail's penalty follows the last fit's (noise-scaled, global rule).
             let lambda = DETAIL_PENALTY * noise_scaled_penalty(&config, scale);
             let mut storage = std::mem::take(buf.band());
@@ -770,15 +775,18 @@ fn edge_check(
     if config.edge_margin_m <= 0.0 || reach > h {
         return None;
     }
-    // Side 0: columns j < 0 of the lattice; side 1: j > 0.
-    let supported = |i: usize, side: usize| {
-        let row = &weight[i * nj..(i + 1) * nj];
-        let cols = if side == 0 {
-            &row[..=h - reach]
+    // Side 0: columns j < 0 of the lattice, side 1: j > 0; each beyond `reach` of the path.
+    let side_cols = |side: usize| {
+        if side == 0 {
+            0..h - reach + 1
         } else {
-            &row[h + reach..]
-        };
-        cols.iter().any(|&w| w > 0.0)
+            h + reach..nj
+        }
+    };
+    let supported = |i: usize, side: usize| {
+        weight[i * nj..(i + 1) * nj][side_cols(side)]
+            .iter()
+            .any(|&w| w > 0.0)
     };
     // (run length, first station, side) of the longest run.
     let mut worst = (0usize, 0usize, 0usize);
@@ -812,14 +820,10 @@ fn edge_check(
         "top"
     };
     let at_m = first.saturating_sub(i0) as f64 * m_per_station;
-    let far_side = |jj: usize| {
-        if side == 0 {
-            jj <= h - reach
-        } else {
-            jj >= h + reach
-        }
-    };
-    if let Some(share) = arm_share(vetoed, weight, nj, first..first + run, &far_side) {
+    let far = side_cols(side);
+    if let Some(share) = arm_share(vetoed, weight, nj, first..first + run, &|jj| {
+        far.contains(&jj)
+    }) {
         return Some(Error::ArmInView {
             at_m,
             length_m,

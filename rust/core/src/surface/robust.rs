@@ -52,10 +52,9 @@ impl FitBuffers {
 
 impl Bins {
     pub(super) fn new(a: Axis, b: Axis, size: f64) -> Self {
-        let span = |x: Axis| x.intervals as f64 * x.knot_m;
         let n = [
-            ((span(a) / size).ceil() as usize).max(1),
-            ((span(b) / size).ceil() as usize).max(1),
+            ((a.span_m() / size).ceil() as usize).max(1),
+            ((b.span_m() / size).ceil() as usize).max(1),
         ];
         let origin = [a.origin_m, b.origin_m];
         let centres = |axis: Axis, o: f64, count: usize| -> Vec<(f64, usize, [f64; 4], [f64; 4])> {
@@ -337,10 +336,7 @@ impl Robust<'_> {
             // is the rendering's facets, not a noise-limited bias: the penalty stays.
             // A noisy frame (one D435 frame: σ̂ ≈ 0.9–1.7 mm) keeps the global penalty: its
             // error is noise, and the rule measured a little worse there.
-            let local = self.local_penalty
-                && round + 1 == rounds
-                && mad_m > super::PENALTY_MIN_SCALE_M
-                && mad_m < super::LOCAL_PENALTY_MAX_SCALE_M;
+            let local = self.local_penalty && round + 1 == rounds && super::averaged_frame(mad_m);
             if local {
                 let (a, b) = self.axes;
                 self.bins

@@ -69,21 +69,16 @@ impl Axis {
         false
     }
 
-    /// First basis index and values at `x` (clamped into the grid; as [`Self::eval`]'s).
-    #[inline(always)]
-    pub(super) fn values(&self, x: f64) -> (usize, [f64; 4]) {
-        let t = ((x - self.origin_m) * self.inv_knot).clamp(0.0, self.intervals as f64);
-        let i = (t as i64 as usize).min(self.intervals - 1);
-        let u = t - i as f64;
-        let v = 1.0 - u;
-        let (u2, u3) = (u * u, u * u * u);
-        let b = [
-            v * v * v / 6.0,
-            (3.0 * u3 - 6.0 * u2 + 4.0) / 6.0,
-            (-3.0 * u3 + 3.0 * u2 + 3.0 * u + 1.0) / 6.0,
-            u3 / 6.0,
-        ];
-        (i, b)
+    /// The grid's length (metres): `intervals` knot spacings.
+    #[inline]
+    pub fn span_m(&self) -> f64 {
+        self.intervals as f64 * self.knot_m
+    }
+
+    /// Coordinate of the last knot (metres).
+    #[inline]
+    pub fn end_m(&self) -> f64 {
+        self.origin_m + self.span_m()
     }
 
     /// First basis index, values and derivatives (per metre) at `x` (clamped into the grid).
@@ -149,41 +144,10 @@ impl HeightField {
         [h, ha, hb]
     }
 
-    /// `h` alone at `(a, b)` (as [`Self::eval`]'s, without the derivatives).
-    #[inline(always)]
-    pub fn height(&self, a: f64, b: f64) -> f64 {
-        let mut h = self.height_own(a, b);
-        for d in &self.detail {
-            if d.holds(a, b) {
-                h += d.height_own(a, b);
-            }
-        }
-        h
-    }
-
-    /// [`Self::height`] of this field's own coefficients.
-    #[inline(always)]
-    fn height_own(&self, a: f64, b: f64) -> f64 {
-        let (ia, ba) = self.a.values(a);
-        let (ib, bb) = self.b.values(b);
-        let nb = self.b.len();
-        let mut h = 0.0;
-        for (r, w) in ba.iter().enumerate() {
-            let start = (ia + r) * nb + ib;
-            let row: &[f64; 4] = self.coef[start..start + 4]
-                .try_into()
-                .expect("four coefficients");
-            h += w * (row[0] * bb[0] + row[1] * bb[1] + row[2] * bb[2] + row[3] * bb[3]);
-        }
-        h
-    }
-
     /// Whether `(a, b)` lies strictly inside the grid (a detail field's support).
     #[inline]
     fn holds(&self, a: f64, b: f64) -> bool {
-        let inside = |x: f64, axis: &Axis| {
-            x > axis.origin_m && x < axis.origin_m + axis.intervals as f64 * axis.knot_m
-        };
+        let inside = |x: f64, axis: &Axis| x > axis.origin_m && x < axis.end_m();
         inside(a, &self.a) && inside(b, &self.b)
     }
 }
