@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import InputError
 from ..still import DEFAULT_MAX_MOTION_M, PlanDepth, earlier_frame_seed, plan_depth
@@ -50,6 +51,16 @@ _LENS_CLEARANCE_M = 0.03
 _MARKER_TOLERANCE_M = 0.01
 
 
+def _first_hit(
+    scene: Scene, data: mujoco.MjData, eye: NDArray[np.float64], ray: NDArray[np.float64]
+) -> tuple[int, float]:
+    """The geom a ray from the lens at ``eye`` along the unit world direction ``ray`` meets
+    first (-1: none) and how far from the lens (m), the ray starting just past the lens."""
+    gid = np.zeros(1, np.int32)
+    hit = mujoco.mj_ray(scene.model, data, eye + _LENS_CLEARANCE_M * ray, ray, None, 1, -1, gid)
+    return int(gid[0]), float(hit) + _LENS_CLEARANCE_M
+
+
 def check_view(scene: Scene, data: mujoco.MjData) -> None:
     """Raises :class:`InputError` (one line) unless the D435 sees every marker of the stroke,
     with the arm where ``data`` has it: a ray from the lens to each marker must meet the back
@@ -61,22 +72,19 @@ def check_view(scene: Scene, data: mujoco.MjData) -> None:
     mujoco.mj_forward(m, data)
     eye = np.asarray(scene.T_world_camera[:3, 3], dtype=np.float64)
     body = {scene.back_geom, scene.person_geom}
-    gid = np.zeros(1, np.int32)
     for i, p in enumerate(scene.markers_world_m):
         ray = np.asarray(p, dtype=np.float64) - eye
         dist = float(np.linalg.norm(ray))
         ray /= dist
-        start = eye + _LENS_CLEARANCE_M * ray
-        hit = mujoco.mj_ray(m, data, start, ray, None, 1, -1, gid)
-        g = int(gid[0])
-        if g < 0 or g in body or hit + _LENS_CLEARANCE_M >= dist - _MARKER_TOLERANCE_M:
+        g, hit = _first_hit(scene, data, eye, ray)
+        if g < 0 or g in body or hit >= dist - _MARKER_TOLERANCE_M:
             continue
         name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or mujoco.mj_id2name(
             m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])
         )
         raise InputError(
             f"the camera cannot see the stroke: {name or f'geom {g}'} is in the way of marker "
-            f"{i + 1} ({hit + _LENS_CLEARANCE_M:.3f} m from the lens, the marker "
+            f"{i + 1} ({hit:.3f} m from the lens, the marker "
             f"{dist:.3f} m; camera at ({eye[0]:.3f}, {eye[1]:.3f}, {eye[2]:.3f}) m in the "
             "world); move the camera, the body or the stroke"
         )
@@ -108,15 +116,13 @@ def arm_in_band(
     across = np.array([-along[1], along[0]])
     hits: dict[str, int] = {}
     total = 0
-    gid = np.zeros(1, np.int32)
     for s in np.arange(0.0, length + 1e-9, step_px):
         for t in np.arange(-half_px, half_px + 1e-9, step_px):
             u, v = a + s * along + t * across
             ray = T[:3, :3] @ np.array([(u - k.ppx) / k.fx, (v - k.ppy) / k.fy, 1.0])
             ray /= np.linalg.norm(ray)
             total += 1
-            mujoco.mj_ray(m, data, eye + _LENS_CLEARANCE_M * ray, ray, None, 1, -1, gid)
-            g = int(gid[0])
+            g, _ = _first_hit(scene, data, eye, ray)
             if g < 0 or g in body or int(m.geom_bodyid[g]) == 0:
                 continue
             bid = int(m.geom_bodyid[g])
