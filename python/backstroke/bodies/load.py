@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from .._items import comma_items
 from ..errors import InputError
 from .anny import PHENOTYPE_KEYS, POSTURES, AnnyPhenotype, anny_body
 from .check import check_body
@@ -69,9 +70,10 @@ def _load_sample(name: str) -> BodyMesh:
 
 def parse_anny_spec(text: str) -> AnnyPhenotype:
     """``gender=1,age=0.8,...[,posture=seated]`` → :class:`AnnyPhenotype` (unknown keys,
-    repeated keys and non-numbers refused)."""
+    repeated keys, non-numbers and empty items — ``gender=1,,age=0.8`` — refused; ``""`` is
+    every default)."""
     values: dict[str, Any] = {}
-    for item in filter(None, (s.strip() for s in text.split(","))):
+    for item in comma_items(text, "anny spec"):
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep:

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .._items import comma_items
 from ..bodies.smooth import SUBDIVISIONS, check_subdivisions
 from ..errors import InputError
 from ..force_loop import ForceLoopConfig
@@ -236,8 +237,9 @@ def _log_run(out: Path, cfg: SweepConfig, run: SweepRun) -> None:
 
 def methods_arg(text: str | None) -> tuple[str, ...]:
     """``--methods a,b`` → names (default: every method of this build)."""
-    return METHODS if not text else tuple(m.strip() for m in text.split(",") if m.strip())
+    return METHODS if not text else tuple(comma_items(text, "--methods"))
 
 
 def speeds_arg(text: str) -> tuple[str, ...]:
-    return tuple(s.strip() for s in text.split(",") if s.strip())
+    """``--speeds slow,medium`` → names (an empty item refused)."""
+    return tuple(comma_items(text, "--speeds"))
