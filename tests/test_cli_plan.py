@@ -104,7 +104,7 @@ def test_files_in_files_out_match_the_api(tmp_path, capsys):
         ("bad_dtype", [], "dtype int32"),
         ("bad_shape", [], "3-D array"),
         ("inf", [], "non-finite"),
-        ("holes", [], "valid depth samples"),
+        ("holes", [], "holds no depth at all"),
         ("good", ["--start", "9000,10"], "outside the 848x480 image"),
         ("good", ["--start", "456,111", "--end", "456,111"], "apart"),
         ("good", ["--intrinsics", "broken.json"], "not valid JSON"),

@@ -5,11 +5,15 @@ a refused command) and is now one line, exit 2, or the behaviour a user expects.
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 import pytest
 
+import backstroke
 from backstroke.bodies import parse_anny_spec
 from backstroke.cli import main
-from backstroke.errors import InputError
+from backstroke.errors import FitError, InputError
 from backstroke.population.sweep import methods_arg, speeds_arg
 
 
@@ -49,3 +53,59 @@ def test_empty_list_items_refused_on_the_cli(capsys: pytest.CaptureFixture[str])
     with pytest.raises(InputError, match="--speeds"):
         speeds_arg("slow,")
     assert methods_arg("surface, cubic") == ("surface", "cubic")
+
+
+# --- 2. a frame with no depth at all ------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def sample() -> backstroke.Sample:
+    return backstroke.load_sample()
+
+
+@pytest.mark.parametrize("method", ["surface", "cubic"])
+@pytest.mark.parametrize(
+    ("kind", "hint"),
+    [("uint16", "cast to uint16"), ("nan", "0, NaN or negative"), ("negative", "NaN or negative")],
+)
+def test_a_frame_without_any_depth_is_named_with_a_hint(
+    sample: backstroke.Sample, method: str, kind: str, hint: str
+) -> None:
+    frame = {
+        "uint16": np.zeros_like(sample.depth),
+        "nan": np.full(sample.depth.shape, np.nan, np.float32),
+        "negative": np.full(sample.depth.shape, -0.5, np.float32),
+    }[kind]
+    with pytest.raises(FitError, match="holds no depth at all") as e:
+        backstroke.plan_stroke(
+            frame, sample.intrinsics, sample.start_px, sample.end_px, method=method
+        )
+    assert hint in str(e.value) and "depth stream" in str(e.value) and "lens" in str(e.value)
+
+
+def test_holes_on_the_path_alone_stay_a_fit_error(sample: backstroke.Sample) -> None:
+    depth = sample.depth.copy()
+    depth[:, 400:520] = 0  # the stroke's column is a hole, the rest of the frame reads
+    with pytest.raises(FitError, match="valid depth samples"):
+        backstroke.plan_stroke(depth, sample.intrinsics, sample.start_px, sample.end_px)
+
+
+def test_no_depth_and_wrong_units_on_the_cli(
+    tmp_path: Path, sample: backstroke.Sample, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cam = tmp_path / "cam.json"
+    sample.intrinsics.save(cam)
+    metres = sample.depth.astype(np.float32) * np.float32(sample.intrinsics.depth_scale)
+    frames = {
+        "zero.png": (None, "holds no depth at all"),
+        "mm.npy": (metres * 1000, "is it in millimetres?"),
+        "m_u16.npy": (np.round(metres).astype(np.uint16), "is depth_scale right?"),
+    }
+    for name, (arr, match) in frames.items():
+        path = tmp_path / name
+        if arr is None:
+            backstroke.save_depth_png(path, np.zeros_like(sample.depth))
+        else:
+            np.save(path, arr)
+        argv = ["plan", str(path), "--intrinsics", str(cam), "--start", "456,111"]
+        _refused(capsys, [*argv, "--end", "456,315"], match)

@@ -245,9 +245,10 @@ def test_a_frame_in_the_wrong_unit_is_refused_naming_the_unit(depth, method) -> 
     # A back beyond the range asked for is a fit problem naming the range, not a unit one.
     with pytest.raises(backstroke.FitError, match=r"read farther than the accepted \[0.1, 0.4\] m"):
         plan_stroke(metres, K, start, end, method=method, max_depth_m=0.4)
-    # In metres it plans; a frame of holes is a fit problem, not a unit one.
+    # In metres it plans; a frame of holes is a fit problem, not a unit one (named as a frame
+    # without any depth, with what to check).
     assert len(plan_stroke(metres, K, start, end, method=method)) > 100
-    with pytest.raises(backstroke.FitError, match="only 0 valid depth samples on the stroke"):
+    with pytest.raises(backstroke.FitError, match="holds no depth at all"):
         plan_stroke(np.zeros_like(metres), K, start, end, method=method)
 
 

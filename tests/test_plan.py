@@ -167,9 +167,12 @@ def test_bad_segments_are_named(intrinsics, noisy_depth, start, end, error, matc
 def test_all_hole_profile_and_options_are_refused(intrinsics, back):
     start, end = stroke_pixels(intrinsics, back)
     holes = np.zeros(intrinsics.shape, np.uint16)
-    with pytest.raises(FitError, match="only 0 valid"):
+    with pytest.raises(FitError, match="holds no depth at all"):
         plan_stroke(holes, intrinsics, start, end, method="cubic")
     depth = render_back(intrinsics, back, seed=1)
+    holes[0, 0] = depth[0, 0] or 500  # depth elsewhere, holes along the whole profile
+    with pytest.raises(FitError, match="only 0 valid"):
+        plan_stroke(holes, intrinsics, start, end, method="cubic")
     with pytest.raises(InputError, match="method must be one of surface, cubic, linear"):
         plan_stroke(depth, intrinsics, start, end, method="spline")
     with pytest.raises(InputError, match="step_m"):

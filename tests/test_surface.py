@@ -160,7 +160,7 @@ def test_gaps_paths_off_the_back_and_too_little_data_are_refused(noisy):
         plan_stroke(gap, K, start, end)
     with pytest.raises(FitError, match="beyond the last valid depth"):
         plan_stroke(noisy, K, start, _pixel(0.0, 0.32))  # past the bottom of the back
-    with pytest.raises(FitError, match="valid depth samples"):
+    with pytest.raises(FitError, match="holds no depth at all"):
         plan_stroke(np.zeros_like(noisy), K, start, end)
 
 

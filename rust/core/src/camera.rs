@@ -244,12 +244,15 @@ impl DepthView<'_> {
     }
 }
 
-/// Why a path found (almost) no valid depth, when the reason is the depth range or the
-/// frame's unit: among the pixels nearest `pixels` (u, v; those outside the image skipped),
-/// the readings that are not holes but lie outside `range`. When at least half of all sampled
-/// pixels read outside it, the error naming the side (the more common one), their median and
-/// — when no camera reads such depths ([`crate::error::PLAUSIBLE_DEPTH_M`]) — the unit to
-/// check; otherwise `None` (holes: the caller's own error says so).
+/// Why a path found (almost) no valid depth, when the reason is the depth range, the
+/// frame's unit or a frame without any depth: among the pixels nearest `pixels` (u, v; those
+/// outside the image skipped), the readings that are not holes but lie outside `range`. When
+/// at least half of all sampled pixels read outside it, the error naming the side (the more
+/// common one), their median and — when no camera reads such depths
+/// ([`crate::error::PLAUSIBLE_DEPTH_M`]) — the unit to check. When every sampled pixel is a
+/// hole and so is every pixel of the frame, [`Error::NoDepth`] (the wrong stream, or the
+/// depth lost in a conversion). Otherwise `None` (holes on the path: the caller's own error
+/// says so). Only called once a plan has failed: the frame scan costs nothing on success.
 pub fn out_of_range(
     depth: &DepthView<'_>,
     pixels: &[[f64; 2]],
@@ -283,6 +286,9 @@ pub fn out_of_range(
     } else {
         (near, "nearer")
     };
+    if sampled > 0 && valid == 0 && outside.is_empty() {
+        return no_depth(depth);
+    }
     if sampled == 0 || 2 * outside.len() < sampled {
         return None;
     }
@@ -309,6 +315,30 @@ pub fn out_of_range(
         min_m: range.min_m,
         max_m: range.max_m,
         unit,
+        hint,
+    })
+}
+
+/// [`Error::NoDepth`] when no pixel of `depth` holds a reading (> 0: every raw value 0, every
+/// float value 0, NaN or negative), else `None`.
+fn no_depth(depth: &DepthView<'_>) -> Option<Error> {
+    let [rows, cols] = depth.shape();
+    let (any, holes, hint) = match depth {
+        DepthView::Raw { data, .. } => (
+            data.iter().any(|&raw| raw != 0),
+            "0",
+            "is it the depth stream (not the colour or infrared one, not a frame from before the camera streamed depth), is the lens uncovered, and if the frame was converted, were float metres cast to uint16 (every value below 1 m truncates to 0; keep float metres, or store metres / depth_scale)?",
+        ),
+        DepthView::Metres(d) => (
+            d.iter().any(|&z| z > 0.0),
+            "0, NaN or negative",
+            "is it the depth stream (not the colour or infrared one), is the lens uncovered, and if the frame was converted, was the depth kept (metres = raw units × depth_scale; a scale of 0 or a mask over every pixel leaves none)?",
+        ),
+    };
+    (!any).then_some(Error::NoDepth {
+        rows,
+        cols,
+        holes,
         hint,
     })
 }
@@ -558,12 +588,36 @@ mod tests {
                 .contains("not on a surface within the depth range"),
             "{e}"
         );
-        // Holes, or a back mostly in range, are neither.
-        let holes = Array2::<f32>::from_elem((60, 20), f32::NAN);
+        // Holes on the path, or a back mostly in range, are neither.
+        let mut holes = Array2::<f32>::from_elem((60, 20), f32::NAN);
+        holes[(0, 0)] = 0.55;
         assert!(out_of_range(&DepthView::Metres(holes.view()), &line, &range).is_none());
         let mut mixed = Array2::<f32>::from_elem((60, 20), 0.55);
         mixed.slice_mut(ndarray::s![..20, ..]).fill(550.0);
         assert!(out_of_range(&DepthView::Metres(mixed.view()), &line, &range).is_none());
+        // A frame with no depth anywhere is named as such, with what to check.
+        holes[(0, 0)] = f32::NAN;
+        let e = out_of_range(&DepthView::Metres(holes.view()), &line, &range).unwrap();
+        assert!(
+            matches!(
+                e,
+                Error::NoDepth {
+                    rows: 60,
+                    cols: 20,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert_eq!(e.kind(), crate::error::ErrorKind::Fit);
+        assert!(e.to_string().contains("no depth at all"), "{e}");
+        let zeros = Array2::<u16>::zeros((60, 20));
+        let view = DepthView::Raw {
+            data: zeros.view(),
+            depth_scale: 0.001,
+        };
+        let e = out_of_range(&view, &line, &range).unwrap();
+        assert!(e.to_string().contains("cast to uint16"), "{e}");
         // Pixels outside the image are skipped, not read.
         let outside = [[-5.0, 3.0], [500.0, 3.0]];
         assert!(out_of_range(&DepthView::Metres(mm.view()), &outside, &range).is_none());

@@ -214,6 +214,21 @@ pub enum Error {
         /// What to check.
         hint: &'static str,
     },
+    /// No pixel of the frame holds a depth reading (every one a hole): the wrong stream, the
+    /// depth lost in a conversion (metres cast to integers, a zero scale), or the lens
+    /// covered. A fit error, as holes on the path are (a real camera gives such frames: the
+    /// arm or a hand in front of the lens), with what to check.
+    #[error("the depth frame holds no depth at all: all {rows}x{cols} pixels are {holes} (no depth) — {hint}")]
+    NoDepth {
+        /// Rows of the frame.
+        rows: usize,
+        /// Columns of the frame.
+        cols: usize,
+        /// What its pixels hold (`"0"`, or `"0, NaN or negative"` in a float frame).
+        holes: &'static str,
+        /// What to check.
+        hint: &'static str,
+    },
     /// Along a stretch of the path the back ends (or something lies on it) nearer than
     /// `edge_margin_m` to one side: the pad would overhang the body's edge.
     #[error("for {length_m:.3} m from {at_m:.3} m along the path the back ends within {edge_margin_m} m of it on the image's {towards} side (no inlier depth farther out): the pad would overhang the back's edge, or touch what lies there — move the path farther onto the back")]
@@ -435,6 +450,7 @@ impl Error {
             | Error::NearEdge { .. }
             | Error::ArmInView { .. }
             | Error::TooNoisy { .. }
+            | Error::NoDepth { .. }
             | Error::DepthOutOfRange { unit: false, .. } => ErrorKind::Fit,
             Error::Unreachable { .. }
             | Error::JointLimit { .. }
