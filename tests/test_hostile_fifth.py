@@ -5,6 +5,11 @@ a refused command) and is now one line, exit 2, or the behaviour a user expects.
 
 from __future__ import annotations
 
+import socket
+import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +19,7 @@ import backstroke
 from backstroke.bodies import parse_anny_spec
 from backstroke.cli import main
 from backstroke.errors import FitError, InputError
+from backstroke.population.ray_address import check_ray_address, ray_endpoint
 from backstroke.population.sweep import methods_arg, speeds_arg
 
 
@@ -109,3 +115,88 @@ def test_no_depth_and_wrong_units_on_the_cli(
             np.save(path, arr)
         argv = ["plan", str(path), "--intrinsics", str(cam), "--start", "456,111"]
         _refused(capsys, [*argv, "--end", "456,315"], match)
+
+
+# --- 3. a Ray address nothing answers at ---------------------------------------------------
+
+
+def _cli(*argv: str, timeout_s: float = 40.0) -> tuple[int, str, float]:
+    """``backstroke ARGV`` in a fresh process: (exit code, stderr, seconds)."""
+    t0 = time.monotonic()
+    out = subprocess.run(
+        [sys.executable, "-m", "backstroke", *argv],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
+    return out.returncode, out.stderr.strip(), time.monotonic() - t0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize(
+    ("address", "match"),
+    [("bogus:1234", "the host 'bogus' does not resolve"), ("127.0.0.1:PORT", "refused")],
+)
+def test_an_unreachable_ray_address_fails_fast_naming_it(
+    tmp_path: Path, address: str, match: str
+) -> None:
+    address = address.replace("PORT", str(_free_port()))
+    out = tmp_path / "out"
+    argv = ["population", "--bodies", "1", "--geometric", "--family", "samples"]
+    code, err, took_s = _cli(*argv, "--ray", address, "--out", str(out))
+    assert code == 2, err
+    assert err.count("\n") == 0 and f"cannot connect to Ray at '{address}'" in err, err
+    assert match in err, err
+    assert took_s < 20.0  # Ray's own retries took minutes; the check answers in milliseconds
+    assert not out.exists()  # refused before anything was written
+
+
+def _serve_once(reply: bytes | None) -> tuple[int, threading.Thread]:
+    """A one-connection TCP server on localhost answering ``reply`` (None: nothing, ever)."""
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+
+    def serve() -> None:
+        conn, _ = srv.accept()
+        with conn:
+            conn.recv(64)
+            if reply is not None:
+                conn.sendall(reply)
+            else:
+                time.sleep(1.0)
+        srv.close()
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    return int(srv.getsockname()[1]), t
+
+
+def test_a_port_that_is_no_grpc_server_is_refused() -> None:
+    port, t = _serve_once(b"HTTP/1.1 400 Bad Request\r\n\r\n")
+    with pytest.raises(InputError, match="not a gRPC server"):
+        check_ray_address(f"127.0.0.1:{port}")
+    t.join()
+    port, t = _serve_once(None)  # accepts and never answers (what a black-holing proxy does)
+    with pytest.raises(InputError, match="no answer within 0.3 s"):
+        check_ray_address(f"127.0.0.1:{port}", timeout_s=0.3)
+    t.join()
+    assert ray_endpoint("ray://head") == ("head", 10001)
+    assert ray_endpoint("[::1]:6379") == ("::1", 6379) and ray_endpoint("auto") is None
+    with pytest.raises(InputError, match="port 'x' is not a number"):
+        ray_endpoint("head:x")
+
+
+def test_a_live_ray_gcs_passes_the_check() -> None:
+    ray = pytest.importorskip("ray")
+    assert not ray.is_initialized()
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    try:
+        check_ray_address(ray.get_runtime_context().gcs_address)
+    finally:
+        ray.shutdown()

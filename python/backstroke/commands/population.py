@@ -135,9 +135,12 @@ def run(args: argparse.Namespace) -> int:
         subdivisions=args.subdivisions,
         force_n=loop.setpoint_n if args.force_control == "on" else None,
     )
-    executor: Executor = (
-        RayExecutor(args.ray, workers=args.workers) if args.ray else LocalExecutor(args.workers)
-    )
+    executor: Executor
+    if args.ray:
+        executor = RayExecutor(args.ray, workers=args.workers)
+        executor.check_address()  # before --out is made or the progress bar shown
+    else:
+        executor = LocalExecutor(args.workers)
     result = run_sweep(cfg, args.out, executor, progress=not args.quiet)
     from ..population.aggregate import summary_markdown
 

@@ -15,6 +15,7 @@ from typing import Any, Protocol
 
 from .._optional import require
 from ..errors import InputError
+from .ray_address import check_ray_address
 from .run import Task, run_task
 
 __all__ = ["Executor", "LocalExecutor", "RayExecutor", "default_workers"]
@@ -69,6 +70,24 @@ class LocalExecutor:
                 raise
 
 
+def _bootstrap_address(address: str) -> str:
+    """The cluster address ``ray.init`` would connect to for ``address``: ``"auto"`` is
+    ``RAY_ADDRESS`` or the last ``ray start``'s, as Ray finds it (a stale one would hang like a
+    wrong one; none found: :class:`InputError`); anything else as given. Where Ray or its
+    lookup is missing, ``address`` itself (``ray.init`` then says why)."""
+    if address != "auto":
+        return address
+    try:
+        from ray._private.services import get_ray_address_from_environment
+
+        found = get_ray_address_from_environment("auto", None)
+    except ConnectionError as e:  # no cluster on this node
+        raise InputError(f"cannot connect to Ray at 'auto': {' '.join(str(e).split())}") from None
+    except Exception:  # Ray missing, or its private lookup moved: ray.init says what it finds
+        return address
+    return found if isinstance(found, str) else address
+
+
 class RayExecutor:
     """Ray tasks, one CPU each: ``address`` ``"auto"`` (the cluster this node belongs to), a
     cluster address (``host:port`` or ``ray://host:10001``), ``"local"`` (start a Ray instance
@@ -82,10 +101,20 @@ class RayExecutor:
         self.workers = default_workers() if workers is None else workers
         self._started = False
 
+    def check_address(self) -> None:
+        """Raises :class:`InputError` within seconds when nothing answers at the cluster
+        address (Ray itself retries one for minutes: :mod:`.ray_address`); ``"local"`` and
+        None pass."""
+        if self.address is None or self.address == "local":
+            return
+        target = _bootstrap_address(self.address)
+        check_ray_address(target, given=None if target == self.address else self.address)
+
     def _init(self) -> Any:
         ray = require("ray")
         if ray.is_initialized():
             return ray
+        self.check_address()
         try:
             if self.address == "local":
                 ray.init(
