@@ -5,6 +5,8 @@ a refused command) and is now one line, exit 2, or the behaviour a user expects.
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -200,3 +202,66 @@ def test_a_live_ray_gcs_passes_the_check() -> None:
         check_ray_address(ray.get_runtime_context().gcs_address)
     finally:
         ray.shutdown()
+
+
+# --- 4. a SIGKILLed sweep leaves no worker behind ------------------------------------------
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                kids.append(int(entry))
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_text().replace("\0", " ")
+    except OSError:
+        return ""
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_a_killed_population_run_leaves_no_worker_running(tmp_path: Path) -> None:
+    argv = ["population", "--bodies", "4", "--family", "samples", "--geometric"]
+    argv += ["--no-mannequin", "--workers", "2", "--quiet", "--out", str(tmp_path / "out")]
+    sweep = subprocess.Popen(
+        [sys.executable, "-m", "backstroke", *argv],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 30.0
+        while len(workers) < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+            workers = [k for k in _children(sweep.pid) if "spawn_main" in _cmdline(k)]
+        assert len(workers) == 2, "the sweep started no workers"
+        time.sleep(1.0)  # the workers have imported backstroke and taken a body each
+        descendants = _children(sweep.pid)  # the workers and multiprocessing's tracker
+        sweep.send_signal(signal.SIGKILL)
+        sweep.wait(5)
+        deadline = time.monotonic() + 5.0
+        while any(_alive(p) for p in descendants) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        left = [p for p in descendants if _alive(p)]
+        assert not left, f"still running 5 s after the sweep was killed: {left}"
+    finally:
+        for pid in [sweep.pid, *workers]:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)

@@ -15,6 +15,7 @@ from typing import Any, Protocol
 
 from .._optional import require
 from ..errors import InputError
+from .orphans import die_with_parent
 from .ray_address import check_ray_address
 from .run import Task, run_task
 
@@ -42,7 +43,9 @@ class Executor(Protocol):
 
 class LocalExecutor:
     """``workers`` processes on this machine (``spawn``ed: each builds its own OpenGL context
-    and MuJoCo models); 1 runs the tasks in this process, one after the other."""
+    and MuJoCo models; each ends when this process dies, however it dies:
+    :func:`~.orphans.die_with_parent`); 1 runs the tasks in this process, one after the
+    other."""
 
     name = "local"
 
@@ -57,7 +60,12 @@ class LocalExecutor:
                 on_done(run_task(task))
             return
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=ctx) as pool:
+        with ProcessPoolExecutor(
+            max_workers=min(self.workers, len(tasks)),
+            mp_context=ctx,
+            initializer=die_with_parent,  # a killed sweep leaves no worker behind
+            initargs=(os.getpid(),),
+        ) as pool:
             pending = {pool.submit(run_task, t) for t in tasks}
             try:
                 while pending:
