@@ -5,6 +5,7 @@ a refused command) and is now one line, exit 2, or the behaviour a user expects.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -21,6 +22,7 @@ import backstroke
 from backstroke.bodies import parse_anny_spec
 from backstroke.cli import main
 from backstroke.errors import FitError, InputError
+from backstroke.frames import save_transform
 from backstroke.population.ray_address import check_ray_address, ray_endpoint
 from backstroke.population.sweep import methods_arg, speeds_arg
 
@@ -265,3 +267,68 @@ def test_a_killed_population_run_leaves_no_worker_running(tmp_path: Path) -> Non
         for pid in [sweep.pid, *workers]:
             if _alive(pid):
                 os.kill(pid, signal.SIGKILL)
+
+
+# --- 5. a refused command leaves existing outputs as they were ------------------------------
+
+
+def _leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if ".part" in p.name)
+
+
+def test_a_refused_plan_leaves_every_existing_output_as_it_was(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("rerun")
+    rrd, out, traj = tmp_path / "view.rrd", tmp_path / "plan.json", tmp_path / "t.yaml"
+    for path in (rrd, out, traj):
+        path.write_text(f"the {path.suffix} from before")
+    # refused at planning (start = end), after rerun had opened its recording
+    argv = ["plan", "--sample", "--ik", "--rerun-save", str(rrd), "--out", str(out)]
+    _refused(capsys, [*argv, "--trajectory", str(traj), "--end", "456,111"], "apart")
+    # refused at the last output, after the trajectory had been written
+    argv = ["plan", "--sample", "--ik", "--trajectory", str(traj)]
+    _refused(capsys, [*argv, "--out", str(tmp_path / "missing" / "p.json")], "does not exist")
+    for path in (rrd, out, traj):
+        assert path.read_text() == f"the {path.suffix} from before", path.name
+    assert _leftovers(tmp_path) == []
+
+
+def test_a_planned_command_replaces_its_outputs_keeping_their_mode(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out, traj = tmp_path / "plan.json", tmp_path / "t.csv"
+    out.write_text("old")
+    out.chmod(0o640)
+    argv = ["plan", "--sample", "--ik", "--out", str(out), "--trajectory", str(traj)]
+    assert main(argv) == 0, capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"wrote {out}" in err and f"wrote {traj}" in err
+    assert json.loads(out.read_text())["frame"] == "robot" and out.stat().st_mode & 0o777 == 0o640
+    assert traj.read_text().startswith("time_s,q1")
+    assert _leftovers(tmp_path) == []
+
+
+def test_api_writes_are_whole_or_nothing(tmp_path: Path, sample: backstroke.Sample) -> None:
+    cam = tmp_path / "cam.json"
+    cam.write_text("before")
+    (tmp_path / "folder.json").mkdir()
+    with pytest.raises(InputError, match="is a folder"):
+        sample.intrinsics.save(tmp_path / "folder.json")
+    sample.intrinsics.save(cam)
+    assert backstroke.load_intrinsics(cam) == sample.intrinsics
+    with pytest.raises(InputError, match="reflection"):
+        save_transform(cam, np.diag([1.0, 1.0, -1.0, 1.0]))
+    assert backstroke.load_intrinsics(cam) == sample.intrinsics  # the refused one wrote nothing
+    assert _leftovers(tmp_path) == []
+
+
+def test_calibrate_keeps_no_poses_when_its_out_cannot_be_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    poses = tmp_path / "poses.json"
+    argv = ["calibrate", "--sim", "--poses", "6", "--save-poses", str(poses)]
+    _refused(capsys, [*argv, "--out", str(tmp_path / "no" / "c.json")], "does not exist")
+    assert not poses.exists() and _leftovers(tmp_path) == []
+    argv = ["calibrate", "--sim", "--poses", "6", "--save-poses", "/no/such/folder/p.json"]
+    _refused(capsys, argv, "'/no/such/folder/p.json': the folder '/no/such/folder' does not")

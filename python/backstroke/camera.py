@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from . import _core
 from ._arrays import real_number, short
 from ._jsonfile import read_json
+from ._outfile import write_text
 from .errors import InputError
 
 __all__ = ["DISTORTION_MODELS", "Intrinsics", "deproject", "fov_intrinsics", "load_intrinsics"]
@@ -180,12 +181,7 @@ class Intrinsics:
 
     def save(self, path: str | Path) -> None:
         """Writes the intrinsics as JSON."""
-        try:
-            Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        except OSError as e:
-            raise InputError(
-                f"cannot write intrinsics file {str(path)!r}: {e.strerror or e}"
-            ) from None
+        write_text(path, json.dumps(self.to_dict(), indent=2) + "\n", "intrinsics file")
 
 
 def fov_intrinsics(width_px: int, height_px: int, fovy_deg: float) -> Intrinsics:

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._arrays import short
+from ._outfile import write_text
 from .errors import InputError, SafetyError
 from .plan import StrokePlan
 from .robot import UrArm
@@ -43,6 +44,7 @@ __all__ = [
     "read_trajectory",
     "stroke_trajectory",
     "time_stroke",
+    "trajectory_text",
     "write_trajectory",
 ]
 
@@ -475,23 +477,28 @@ def _csv(traj: ExportedTrajectory) -> str:
     return out.getvalue()
 
 
+def trajectory_text(
+    traj: ExportedTrajectory, path: str | Path, robot: UrArm, limits: Any = None
+) -> tuple[str, str]:
+    """Validates ``traj`` against ``robot``'s URDF limits (:func:`validate_export`), then
+    formats it as the suffix of ``path`` names: (format, text)."""
+    fmt = _format_of(path)
+    validate_export(traj, robot, limits)
+    if fmt == "csv":
+        return fmt, _csv(traj)
+    if fmt == "json":
+        return fmt, json.dumps(traj.to_message()) + "\n"
+    return fmt, _yaml(traj.to_message())
+
+
 def write_trajectory(
     traj: ExportedTrajectory, path: str | Path, robot: UrArm, limits: Any = None
 ) -> str:
     """Validates ``traj`` against ``robot``'s URDF limits (:func:`validate_export`), then
-    writes it to ``path`` in the format its suffix names. Returns the format."""
-    fmt = _format_of(path)
-    validate_export(traj, robot, limits)
-    if fmt == "csv":
-        text = _csv(traj)
-    elif fmt == "json":
-        text = json.dumps(traj.to_message()) + "\n"
-    else:
-        text = _yaml(traj.to_message())
-    try:
-        Path(path).write_text(text)
-    except OSError as e:
-        raise InputError(f"cannot write {str(path)!r}: {e.strerror or e}") from None
+    writes it to ``path`` in the format its suffix names, whole or not at all (through a
+    file beside it, renamed). Returns the format."""
+    fmt, text = trajectory_text(traj, path, robot, limits)
+    write_text(path, text, "trajectory")
     return fmt
 
 

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from . import _core
 from ._arrays import float64_array
 from ._jsonfile import read_json
+from ._outfile import write_text
 from .errors import InputError
 
 __all__ = [
@@ -84,7 +85,4 @@ def save_transform(
     """Writes a 4×4 transform as JSON (``{name: [[...]*4], **extra}``)."""
     arr = check_rigid(name, T)
     text = json.dumps({name: arr.tolist(), **extra}, indent=2) + "\n"
-    try:
-        Path(path).write_text(text)
-    except OSError as e:
-        raise InputError(f"cannot write transform file {str(path)!r}: {e.strerror or e}") from None
+    write_text(path, text, "transform file")

@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from .._outfile import StagedOutputs
 from ..errors import InputError
 from . import _args
 
@@ -38,9 +39,12 @@ def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def open_view(args: argparse.Namespace, command: str) -> Any:
+def open_view(args: argparse.Namespace, command: str, staged: StagedOutputs) -> Any:
     """The :class:`backstroke.viz.RerunView` the flags ask for, or None. Refuses in one line
-    before any work: --rerun without a display, a save path that is not .rrd, rerun missing."""
+    before any work: --rerun without a display, a save path that is not .rrd, rerun missing.
+    The recording goes to a file ``staged`` renames onto ``--rerun-save`` when the command
+    succeeds (rerun's sink truncates the file it opens: a refused command left an existing
+    recording empty); ``staged`` also closes the view first."""
     if not (args.rerun or args.rerun_save):
         return None
     if args.rerun and not display_available():
@@ -48,16 +52,21 @@ def open_view(args: argparse.Namespace, command: str) -> Any:
             "--rerun spawns a viewer and needs a display (DISPLAY is not set); use "
             "--rerun-save FILE.rrd and open the file where there is one"
         )
+    save = None
     if args.rerun_save:
         check_writable(args.rerun_save)
     from ..viz import RerunView
 
+    if args.rerun_save:
+        save = str(staged.path(args.rerun_save, "--rerun-save"))
     try:
-        return RerunView(
-            f"backstroke_{command}", spawn=args.rerun, save=args.rerun_save, rate_hz=args.rerun_hz
+        view = RerunView(
+            f"backstroke_{command}", spawn=args.rerun, save=save, rate_hz=args.rerun_hz
         )
     except RuntimeError as e:  # rerun's file sink, e.g. a file system that refuses it
         raise InputError(f"--rerun-save {args.rerun_save!r}: cannot write it ({e})") from None
+    staged.closing(view.close)
+    return view
 
 
 def check_writable(path: str) -> None:

@@ -7,13 +7,13 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._arrays import float64_array
 from .._jsonfile import read_json
+from .._outfile import StagedOutputs, check_writable
 from ..errors import InputError
 from . import _args
 
@@ -72,7 +72,9 @@ def _load_joints(path: str) -> np.ndarray:
     return q
 
 
-def _print_result(result: Any, out: str | None, extra: dict[str, Any]) -> None:
+def _print_result(
+    result: Any, out: str | None, extra: dict[str, Any], staged: StagedOutputs
+) -> None:
     rows = ", ".join(
         f"{mm:.2f} mm/{deg:.3f} deg"
         for mm, deg in zip(result.residual_mm, result.residual_deg, strict=True)
@@ -81,11 +83,21 @@ def _print_result(result: Any, out: str | None, extra: dict[str, Any]) -> None:
     t = result.T_robot_camera[:3, 3]
     print(f"T_robot_camera translation (m): [{t[0]:.4f}, {t[1]:.4f}, {t[2]:.4f}]", file=sys.stderr)
     if out:
-        result.save(out, **extra)
+        result.save(staged.path(out, "--out"), **extra)
         print(f"wrote {out}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
+    # --out and --save-poses are written beside their targets and renamed when the whole
+    # command succeeded; a name that cannot be written is refused before anything moves
+    for flag, name in (("--out", args.out), ("--save-poses", args.save_poses)):
+        if name:
+            check_writable(name, flag)
+    with StagedOutputs() as staged:
+        return _run(args, staged)
+
+
+def _run(args: argparse.Namespace, staged: StagedOutputs) -> int:
     from ..calibration import BoardSpec
 
     board = BoardSpec(
@@ -95,11 +107,11 @@ def run(args: argparse.Namespace) -> int:
         dictionary=args.dictionary,
     )
     if args.sim:
-        return _run_sim(args, board)
-    return _run_hardware(args, board)
+        return _run_sim(args, board, staged)
+    return _run_hardware(args, board, staged)
 
 
-def _run_sim(args: argparse.Namespace, board: Any) -> int:
+def _run_sim(args: argparse.Namespace, board: Any, staged: StagedOutputs) -> int:
     from ..calibration import BoardCameraScene, simulate_calibration
 
     if args.robot_ip:
@@ -109,7 +121,8 @@ def _run_sim(args: argparse.Namespace, board: Any) -> int:
         BoardCameraScene(board=board), n_poses=args.poses, seed=args.seed, joints_rad=joints
     )
     if args.save_poses:
-        Path(args.save_poses).write_text(json.dumps(sim.joints_rad.tolist()) + "\n")
+        poses = json.dumps(sim.joints_rad.tolist()) + "\n"
+        staged.write_text(args.save_poses, poses, "--save-poses")
     _print_result(
         sim.result,
         args.out,
@@ -119,6 +132,7 @@ def _run_sim(args: argparse.Namespace, board: Any) -> int:
             "error_mm": sim.translation_error_mm,
             "error_deg": sim.rotation_error_deg,
         },
+        staged,
     )
     print(
         f"simulated calibration: {sim.n_detected}/{len(sim.joints_rad)} poses detected, "
@@ -128,7 +142,7 @@ def _run_sim(args: argparse.Namespace, board: Any) -> int:
     return 0
 
 
-def _run_hardware(args: argparse.Namespace, board: Any) -> int:
+def _run_hardware(args: argparse.Namespace, board: Any, staged: StagedOutputs) -> int:
     from ..calibration import check_pose_set, detect_board_pose, solve_eye_to_hand
     from ..realsense import RealSenseSource
     from ..robot import UR3e
@@ -164,5 +178,5 @@ def _run_hardware(args: argparse.Namespace, board: Any) -> int:
         np.array(seen).reshape(-1, 4, 4),
         board_centre=board.centre_board,
     )
-    _print_result(result, args.out, {"simulated": False})
+    _print_result(result, args.out, {"simulated": False}, staged)
     return 0

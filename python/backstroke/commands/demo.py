@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .._outfile import StagedOutputs
 from ..errors import BackstrokeError, InputError, KinematicsError, SafetyError
 from ..still import DEFAULT_PLAN_FRAMES
 from . import _args
@@ -241,6 +242,13 @@ class _PassiveViewer:
 
 
 def run(args: argparse.Namespace) -> int:
+    # --rerun-save is written beside its target and renamed on success (a refused demo leaves
+    # an existing recording as it was)
+    with StagedOutputs() as staged:
+        return _run(args, staged)
+
+
+def _run(args: argparse.Namespace, staged: StagedOutputs) -> int:
     if args.motion is not None:
         args.breathing = True  # a person's motion comes on top of breathing
     if not args.breathing:
@@ -258,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
         if breath_flags:
             raise InputError(f"{', '.join(breath_flags)} only apply with --breathing")
     else:
-        return _run_breathing(args)
+        return _run_breathing(args, staged)
     if (args.start is None) != (args.end is None):
         raise InputError("give both --start and --end, or neither (default: the markers)")
     if args.viewer and not _viewer_available():
@@ -268,7 +276,7 @@ def run(args: argparse.Namespace) -> int:
         )
     from . import _viz_args
 
-    viz = _viz_args.open_view(args, "demo")
+    viz = _viz_args.open_view(args, "demo", staged)
     from .. import sim  # noqa: F401  (picks a headless OpenGL backend before MuJoCo loads)
     from ..sim.evaluate import evaluate_session
     from ..sim.report import (
@@ -433,14 +441,14 @@ class _PlanViewer:
             self._viewer.close()
 
 
-def _run_breathing(args: argparse.Namespace) -> int:
+def _run_breathing(args: argparse.Namespace, staged: StagedOutputs) -> int:
     if args.viewer and not _viewer_available():
         raise InputError("--viewer needs a display (DISPLAY is not set); run without --viewer")
     if args.video:
         raise InputError("--video is not supported with --breathing; use --viewer")
     from . import _viz_args
 
-    viz = _viz_args.open_view(args, "demo")
+    viz = _viz_args.open_view(args, "demo", staged)
     from .. import sim  # noqa: F401  (picks a headless OpenGL backend before MuJoCo loads)
     from ..sim.breathing import Breathing
     from ..sim.breathing_report import breathing_section, breathing_table, write_breathing_plots

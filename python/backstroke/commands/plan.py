@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 from typing import Any
 
+from .._outfile import StagedOutputs, write_text
 from ..camera import Intrinsics, load_intrinsics
 from ..depth_io import load_depth
-from ..errors import BackstrokeError, InputError
+from ..errors import InputError
 from ..frames import MAX_CAMERA_DISTANCE_M, MAX_TCP_OFFSET_M, load_transform
 from ..plan import (
     DEFAULT_EDGE_MARGIN_M,
@@ -327,14 +327,15 @@ def make_plan(args: argparse.Namespace) -> StrokePlan:
     )
 
 
-def write_json(doc: dict[str, Any], out: str | None) -> None:
+def write_json(doc: dict[str, Any], out: str | None, staged: StagedOutputs | None = None) -> None:
+    """The plan JSON to ``out`` (staged in ``staged`` when given: renamed on success), or to
+    stdout."""
     text = json.dumps(doc)
     if out:
-        try:
-            Path(out).write_text(text + "\n")
-        except OSError as e:
-            raise InputError(f"cannot write {out!r}: {e.strerror or e}") from None
-        print(f"wrote {out}", file=sys.stderr)
+        if staged is None:
+            write_text(out, text + "\n", "--out")
+        else:
+            staged.write_text(out, text + "\n", "--out")
     else:
         sys.stdout.write(text + "\n")
 
@@ -365,20 +366,18 @@ def make_arm(args: argparse.Namespace) -> UrArm | None:
 def run(args: argparse.Namespace) -> int:
     from . import _viz_args
 
-    existed = bool(args.rerun_save) and Path(args.rerun_save).exists()
-    viz = _viz_args.open_view(args, "plan")  # refuses before any work when it cannot
-    try:
-        return _run(args, viz)
-    except BackstrokeError:
-        # a refused plan left a 3 kB recording of nothing behind, as if it had been written
-        if viz is not None:
-            viz.close()
-            if args.rerun_save and not existed:
-                Path(args.rerun_save).unlink(missing_ok=True)
-        raise
+    # every output (--rerun-save, --trajectory, --out) goes to a file beside its target,
+    # renamed onto it only when the whole command succeeded: a refusal leaves them as they were
+    notes: list[str] = []
+    with StagedOutputs() as staged:
+        viz = _viz_args.open_view(args, "plan", staged)  # refuses before any work when it cannot
+        code = _run(args, viz, staged, notes)
+    for note in notes:
+        print(note, file=sys.stderr)
+    return code
 
 
-def _run(args: argparse.Namespace, viz: Any) -> int:
+def _run(args: argparse.Namespace, viz: Any, staged: StagedOutputs, notes: list[str]) -> int:
     arm = make_arm(args)
     speed = None
     if args.trajectory:
@@ -401,26 +400,26 @@ def _run(args: argparse.Namespace, viz: Any) -> int:
         # the tool the joints were solved for: `run` checks the poses against FK at it
         doc["T_flange_tcp"] = arm.T_flange_tcp.tolist()
     if arm is not None and speed is not None:
-        from ..export import stroke_trajectory, write_trajectory
+        from ..export import stroke_trajectory, trajectory_text
 
         traj = stroke_trajectory(plan, arm, seed, speed, rate_hz=args.trajectory_rate_hz)
-        write_trajectory(traj, args.trajectory, arm)
+        staged.write_text(args.trajectory, trajectory_text(traj, args.trajectory, arm)[1])
         cruise = traj.cruise_speed_mps or speed
         slower = f" (joint limits; {speed * 100:.1f} asked)" if cruise < speed * 0.999 else ""
         rate = ""
         if args.trajectory_rate_hz is not None and len(traj) > 1:
             step_s = float(traj.time_from_start_ns[1] - traj.time_from_start_ns[0]) * 1e-9
             rate = f" ({1.0 / step_s:g} points/s, {step_s * 1e3:g} ms apart)"
-        print(
+        notes.append(
             f"wrote {args.trajectory}: {len(traj)} points{rate} over {traj.duration_s:.3f} s, "
-            f"cruising at {cruise * 100:.2f} cm/s{slower}, within the URDF's limits",
-            file=sys.stderr,
+            f"cruising at {cruise * 100:.2f} cm/s{slower}, within the URDF's limits"
         )
     if viz is not None:
         depth, intrinsics, _, _ = _inputs(args)
         viz.log_plan(plan, joints=joints, robot=arm, depth=depth, intrinsics=intrinsics)
-        viz.close()
         if args.rerun_save:
-            print(f"wrote {args.rerun_save}", file=sys.stderr)
-    write_json(doc, args.out)
+            notes.append(f"wrote {args.rerun_save}")
+    write_json(doc, args.out, staged)
+    if args.out:
+        notes.append(f"wrote {args.out}")
     return 0

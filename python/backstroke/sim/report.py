@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .._outfile import write_text
 from .evaluate import StrokeMetrics, stroke_samples
 from .session import SEGMENTS, SessionResult
 
@@ -60,7 +61,8 @@ def report_json(
 
 
 def write_report(path: Path, doc: dict[str, Any]) -> None:
-    path.write_text(json.dumps(doc, indent=2) + "\n")
+    """``doc`` as JSON to ``path``, whole or not at all."""
+    write_text(path, json.dumps(doc, indent=2) + "\n", "report")
 
 
 def summary_table(metrics: dict[str, StrokeMetrics], speed_mps: float) -> str:

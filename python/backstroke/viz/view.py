@@ -108,6 +108,7 @@ class RerunView:
         self.save_path = save
         self.labels: list[str] = []
         self._buffers: dict[str, tuple[list[float], list[F64], list[F64]]] = {}
+        self._closed = False
         self._eyes: dict[str, tuple[list[float], list[float]]] = {}
         self._robot: dict[str, Any] = {}
         self._stride = 1
@@ -551,7 +552,10 @@ class RerunView:
             )
 
     def close(self) -> None:
-        """Flushes everything to the sinks (the file is complete after this)."""
+        """Flushes everything to the sinks (the file is complete after this); again: nothing."""
+        if self._closed:
+            return
+        self._closed = True
         for label in self._buffers:
             self._flush(label)
         self.rec.flush()
