@@ -320,6 +320,11 @@ def test_api_writes_are_whole_or_nothing(tmp_path: Path, sample: backstroke.Samp
     with pytest.raises(InputError, match="reflection"):
         save_transform(cam, np.diag([1.0, 1.0, -1.0, 1.0]))
     assert backstroke.load_intrinsics(cam) == sample.intrinsics  # the refused one wrote nothing
+    png = tmp_path / "d.png"
+    backstroke.save_depth_png(png, sample.depth)
+    with pytest.raises(InputError, match="unknown file extension"):
+        backstroke.save_depth_png(tmp_path / "d.foo", sample.depth)
+    np.testing.assert_array_equal(backstroke.load_depth(png), sample.depth)
     assert _leftovers(tmp_path) == []
 
 

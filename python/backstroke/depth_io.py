@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image
 
+from ._outfile import StagedOutputs
 from .errors import InputError
 
 __all__ = ["DEPTH_SUFFIXES", "MAX_FRAME_PIXELS", "load_depth", "save_depth_png"]
@@ -113,7 +114,9 @@ def save_depth_png(path: str | Path, depth_raw: NDArray[np.uint16]) -> None:
     """Writes uint16 raw depth as a 16-bit greyscale PNG."""
     if depth_raw.dtype != np.uint16 or depth_raw.ndim != 2:
         raise InputError("save_depth_png needs a 2-D uint16 array")
-    try:
-        Image.fromarray(depth_raw).save(path)
-    except (OSError, ValueError) as e:  # a folder, a missing directory, an unknown suffix
-        raise InputError(f"cannot write depth PNG {str(path)!r}: {e}") from None
+    with StagedOutputs() as staged:  # whole or not at all: a failed save keeps the old file
+        tmp = staged.path(path, "depth PNG")
+        try:
+            Image.fromarray(depth_raw).save(tmp)  # its suffix is the target's
+        except (OSError, ValueError) as e:
+            raise InputError(f"cannot write depth PNG {str(path)!r}: {e}") from None
