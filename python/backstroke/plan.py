@@ -58,8 +58,10 @@ DEFAULT_LOCAL_PENALTY = True
 #: apart, fitted to the residuals there: a bump narrower than a knot span (a thin back's
 #: spinous processes) that no noise explains. Noise alone makes the sum a χ² with 9 degrees
 #: of freedom (beyond 40 in one window of 130,000). On averaged frames only (residual scale
-#: 0.1–0.75 mm, as the local penalty); 0 turns it off (README, "Detail where the knots cannot
-#: follow"); the core's ``SurfaceConfig::detail_threshold``.
+#: 0.1–0.75 mm, as the local penalty, and not a frame rounded to its depth unit with less
+#: noise than a third of the unit, whose residuals are the rounding's steps); 0 turns it off
+#: (README, "Detail where the knots cannot follow"); the core's
+#: ``SurfaceConfig::detail_threshold``.
 DEFAULT_DETAIL_THRESHOLD = 40.0
 #: The tightest bend of the back along the path the pad follows (m): a surface plan whose
 #: tool normal turns faster than a bend of this radius (19° within 10 mm of path) is refused

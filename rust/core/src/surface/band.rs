@@ -387,6 +387,47 @@ impl Regions {
     }
 }
 
+/// Depth units a frame in metres is tested for, coarsest first (metres): a camera's raw
+/// units scaled to metres (a D435's default 1 mm and the finer units it can be set to).
+const QUANTA_M: [f64; 5] = [0.001, 0.0005, 0.0004, 0.0002, 0.0001];
+/// Share of the tested samples that must lie on a unit's grid for the frame to be quantised.
+const ON_GRID_SHARE: f64 = 0.9;
+/// Samples tested for the depth's unit, at most (every k-th valid one).
+const QUANTUM_SAMPLES: usize = 512;
+
+/// The depth's quantum (metres): a raw frame's `depth_scale`; for a frame in metres, the
+/// coarsest unit of [`QUANTA_M`] on whose grid at least [`ON_GRID_SHARE`] of the lattice's
+/// samples lie (every k-th lattice sample; within a thousandth of the unit: a float32 depth's rounding), else 0
+/// (continuous depth: an average of frames, a rendering, a filtered frame).
+pub(super) fn depth_quantum_m(depth: &DepthView<'_>, points: &[[f64; 3]]) -> f64 {
+    if let DepthView::Raw { depth_scale, .. } = depth {
+        return *depth_scale;
+    }
+    let every = (points.len() / QUANTUM_SAMPLES).max(1);
+    let zs: Vec<f64> = points
+        .iter()
+        .step_by(every)
+        .map(|p| p[2])
+        .filter(|z| !z.is_nan())
+        .collect();
+    if zs.is_empty() {
+        return 0.0;
+    }
+    QUANTA_M
+        .into_iter()
+        .find(|&q| {
+            let on = zs
+                .iter()
+                .filter(|&&z| {
+                    let k = z / q;
+                    (k - k.round()).abs() <= 1e-3
+                })
+                .count();
+            on as f64 >= ON_GRID_SHARE * zs.len() as f64
+        })
+        .unwrap_or(0.0)
+}
+
 /// The depth noise of one sample (metres), robustly, from the second differences across the
 /// band (`z[j−1] − 2 z[j] + z[j+1]` of valid neighbours): their variance is 6 σ² for
 /// independent noise and the back's own curvature adds about a micrometre at a 1–2 mm pitch,
@@ -446,6 +487,30 @@ mod tests {
             n_valid,
             vetoed: Vec::new(),
         }
+    }
+
+    #[test]
+    fn the_depth_quantum_is_the_frames_unit() {
+        let l = lattice(40, 21, 0.001);
+        let on = |q: f64| -> Vec<[f64; 3]> {
+            l.p.iter()
+                .map(|p| [p[0], p[1], ((p[2] / q).round() * q) as f32 as f64])
+                .collect()
+        };
+        let raw = ndarray::Array2::<u16>::zeros((2, 2));
+        let f32s = ndarray::Array2::<f32>::zeros((2, 2));
+        let metres = DepthView::Metres(f32s.view());
+        let view = DepthView::Raw {
+            data: raw.view(),
+            depth_scale: 0.000125,
+        };
+        assert_eq!(depth_quantum_m(&view, &l.p), 0.000125);
+        assert_eq!(depth_quantum_m(&metres, &on(0.001)), 0.001);
+        assert_eq!(depth_quantum_m(&metres, &on(0.0001)), 0.0001);
+        // Continuous depth, or the mean of frames in 1 mm units: no unit.
+        assert_eq!(depth_quantum_m(&metres, &l.p), 0.0);
+        assert_eq!(depth_quantum_m(&metres, &on(0.000125)), 0.0);
+        assert_eq!(depth_quantum_m(&metres, &[[0.0, 0.0, f64::NAN]; 4]), 0.0);
     }
 
     #[test]

@@ -302,6 +302,54 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_quantised_frame_is_fitted_by_the_global_rule() {
+        // Depth rounded to 1 mm with little noise: the residuals are the rounding's staircase,
+        // which neither the detail nor the local penalty may take for the back's shape.
+        let k = camera();
+        let path = |x: f64, y: f64| {
+            let z = bumpy(x, y);
+            [k.fx * x / z + k.ppx, k.fy * y / z + k.ppy]
+        };
+        let pixels = [path(0.006, -0.12), path(0.006, 0.12)];
+        let global = SurfaceConfig {
+            local_penalty: false,
+            ..off()
+        };
+        for sigma in [0.0, 0.0001] {
+            let depth = render(&k, &bumpy, sigma, 0);
+            let raw = depth.mapv(|z| (z as f64 * 1000.0).round() as u16);
+            let metres = raw.mapv(|r| (r as f64 * 0.001) as f32);
+            for view in [
+                DepthView::Raw {
+                    data: raw.view(),
+                    depth_scale: 0.001,
+                },
+                DepthView::Metres(metres.view()),
+            ] {
+                let plan = |surface| {
+                    let cfg = SurfacePlanConfig {
+                        surface,
+                        ..SurfacePlanConfig::default()
+                    };
+                    plan_surface_stroke(&view, &k, &pixels, &cfg, None).unwrap()
+                };
+                let (default, global) = (plan(SurfaceConfig::default()), plan(global));
+                assert_eq!(default.normals_camera, global.normals_camera, "σ {sigma}");
+            }
+        }
+        // The same back with noise of a third of a millimetre before the rounding is dithered:
+        // its bump gets detail.
+        let mut sum = ndarray::Array2::<f32>::zeros((k.height, k.width));
+        for seed in 0..8 {
+            let raw = render(&k, &bumpy, 0.0012, seed).mapv(|z| (z as f64 * 1000.0).round());
+            sum = sum + raw.mapv(|r| (r * 0.001 / 8.0) as f32);
+        }
+        let before = errors(&k, &sum, &bumpy, 0.006, &off());
+        let after = errors(&k, &sum, &bumpy, 0.006, &SurfaceConfig::default());
+        assert!(after.1 < 0.8 * before.1, "{before:?} → {after:?}");
+    }
+
     /// Samples `(a, b, h, 1)` of `h` on a 1 mm grid over `[0, side]²`.
     fn grid(side: f64, h: impl Fn(f64, f64) -> f64) -> Vec<Sample> {
         let n = (side / 0.001) as usize;

@@ -77,12 +77,23 @@ pub const PENALTY_MIN_SCALE_M: f64 = 0.0001;
 /// 0.5–0.7 m, where it measured 0.005–0.010° worse) as the global rule has them.
 pub const LOCAL_PENALTY_MAX_SCALE_M: f64 = 0.00075;
 
+/// Below this residual scale, in depth quanta, a quantised frame's residuals are its
+/// rounding's staircase: rounding alone reads 0.37 quanta (1.4826·MAD of a uniform error), and
+/// noise of σ up to 0.27 quanta, which reads 0.42, leaves each bin's mean residual following
+/// the steps' phase rather than the back (one 1 mm frame of a synthetic back with σ ≤ 0.1 mm:
+/// detail patches on the steps raised the maxima 1.3–1.7° → 3.4–3.8°).
+pub const STAIRCASE_SCALE_QUANTA: f64 = 0.42;
+
 /// Whether a residual scale `mad_m` is an averaged frame's: above the penalty's floor (exact
-/// depth, whose residual structure is the rendering's facets) and below
-/// [`LOCAL_PENALTY_MAX_SCALE_M`] (a single frame, whose structure is its noise). The local
-/// penalty and the finer detail act there only, where the penalty's bias sets the error.
-fn averaged_frame(mad_m: f64) -> bool {
-    mad_m > PENALTY_MIN_SCALE_M && mad_m < LOCAL_PENALTY_MAX_SCALE_M
+/// depth, whose residual structure is the rendering's facets), below
+/// [`LOCAL_PENALTY_MAX_SCALE_M`] (a single frame, whose structure is its noise), and not a
+/// staircase of the depth's quantum `quantum_m` ([`STAIRCASE_SCALE_QUANTA`]; 0: continuous
+/// depth). The local penalty and the finer detail act there only, where the penalty's bias
+/// sets the error.
+fn averaged_frame(mad_m: f64, quantum_m: f64) -> bool {
+    mad_m > PENALTY_MIN_SCALE_M
+        && mad_m < LOCAL_PENALTY_MAX_SCALE_M
+        && mad_m >= STAIRCASE_SCALE_QUANTA * quantum_m
 }
 
 /// The buffers of one thread's fits, kept between fits: the band's ~20,000 samples fill
@@ -121,7 +132,8 @@ pub struct SurfaceConfig {
     pub adaptive_penalty: bool,
     /// The last robust refit lowers the penalty (to a quarter at most) where the previous
     /// fit's residuals show local structure beyond the noise ([`penalty`]), when their scale
-    /// lies between [`PENALTY_MIN_SCALE_M`] and [`LOCAL_PENALTY_MAX_SCALE_M`].
+    /// lies between [`PENALTY_MIN_SCALE_M`] and [`LOCAL_PENALTY_MAX_SCALE_M`] and is not a
+    /// quantised frame's rounding staircase ([`STAIRCASE_SCALE_QUANTA`]).
     pub local_penalty: bool,
     /// Robust reweighting rounds after the first fit.
     pub robust_iterations: usize,
@@ -146,7 +158,8 @@ pub struct SurfaceConfig {
     /// as far apart is added where a 3 × 3 window of bins' standardised mean residuals has a
     /// sum of squares beyond this (noise alone: a χ² with 9 degrees of freedom, beyond 40 in
     /// one window of 130,000); 0 turns it off. Averaged frames only (a residual scale below
-    /// [`LOCAL_PENALTY_MAX_SCALE_M`], above [`PENALTY_MIN_SCALE_M`]), as the local penalty.
+    /// [`LOCAL_PENALTY_MAX_SCALE_M`], above [`PENALTY_MIN_SCALE_M`], not a rounding staircase),
+    /// as the local penalty.
     pub detail_threshold: f64,
 }
 
@@ -394,6 +407,7 @@ impl Surface {
         );
         let (nj, total) = (lattice.nj, lattice.p.len());
         let n_points = lattice.n_valid;
+        let quantum_m = band::depth_quantum_m(depth, &lattice.p);
         if n_points < config.min_points {
             return Err(Error::TooFewPoints {
                 valid: n_points,
@@ -532,6 +546,7 @@ impl Surface {
             penalty: config.penalty,
             adaptive_penalty: config.adaptive_penalty,
             local_penalty: config.local_penalty,
+            quantum_m,
             n_valid: n_points,
         };
         let buf = &mut ws.fit;
@@ -680,8 +695,8 @@ impl Surface {
         // Detail, as the local penalty, only where the penalty's bias rather than the noise sets
         // the error: averaged frames. A single frame's residual pattern is mostly its noise (on
         // the accuracy bench's single frames the patches it set off raised maxima up to
-        // 0.9°), exact depth's the rendering's facets.
-        if config.detail_threshold > 0.0 && averaged_frame(mad_m) {
+        // 0.9°), exact depth's the rendering's facets, a quantised frame's its steps.
+        if config.detail_threshold > 0.0 && averaged_frame(mad_m, quantum_m) {
             // The detail's penalty follows the last fit's (noise-scaled, global rule).
             let lambda = DETAIL_PENALTY * noise_scaled_penalty(&config, scale);
             let mut storage = std::mem::take(buf.band());

@@ -240,6 +240,9 @@ pub(super) struct Robust<'a> {
     pub adaptive_penalty: bool,
     /// The last refit's penalty follows the residuals' local structure ([`penalty`]).
     pub local_penalty: bool,
+    /// The depth's quantum (metres; 0: continuous), for the staircase test of
+    /// [`super::averaged_frame`].
+    pub quantum_m: f64,
     /// Valid samples (the MAD's stride is over every sample, `n_valid / MAD_SAMPLES`).
     pub n_valid: usize,
 }
@@ -336,7 +339,9 @@ impl Robust<'_> {
             // is the rendering's facets, not a noise-limited bias: the penalty stays.
             // A noisy frame (one D435 frame: σ̂ ≈ 0.9–1.7 mm) keeps the global penalty: its
             // error is noise, and the rule measured a little worse there.
-            let local = self.local_penalty && round + 1 == rounds && super::averaged_frame(mad_m);
+            let local = self.local_penalty
+                && round + 1 == rounds
+                && super::averaged_frame(mad_m, self.quantum_m);
             if local {
                 let (a, b) = self.axes;
                 self.bins
