@@ -37,6 +37,7 @@ from .plan_frames import capture_plan_frames
 from .scene import Scene, SceneConfig, build_scene
 from .segments import (
     SegmentPlanner,
+    approach_from_home,
     interpolate_poses,
     lifted,
     perturb,
@@ -280,9 +281,8 @@ def _execute(  # noqa: PLR0915 (one loop, read top to bottom)
     hover = lifted(poses, cfg.lift_m)
     T_ft = scene.config.T_flange_tcp
     T_home = kin.fk(home) @ T_ft
-    approach = planner.segment(
-        interpolate_poses(T_home, hover[0]), home, cfg.travel_speed_mps, 0.2, "approach"
-    )
+    approach, home = approach_from_home(planner, home, hover[0], cfg.travel_speed_mps)
+    scene.set_joints(data, home)  # the same pose (a wrist perhaps wound the other way)
     q_hover = approach.q_rad[-1]
     descend = planner.segment(
         interpolate_poses(hover[0], poses[0], 0.001),

@@ -141,6 +141,39 @@ class SegmentPlanner:
         return ""
 
 
+def approach_from_home(
+    planner: SegmentPlanner, home_q_rad: F64, hover_start: F64, speed_mps: float
+) -> tuple[JointTrajectory, F64]:
+    """The approach from home to the stroke's hover start ``hover_start`` (4, 4), and the home
+    joints (rad) it starts from: ``home_q_rad``, or, when the arm's branch cannot follow the
+    approach from them, the same home pose with one wrist wound a whole turn the other way
+    (±2π, within its limits), the first such winding whose approach passes.
+
+    A stroke whose tool is turned about half a turn from the home's (an upward stroke from
+    the mannequin's fixed home, whose wrist 3 sits at 3.31 rad) slerps the tool round by
+    nearly π, past wrist 3's +2π limit; wound to 3.31 − 2π the wrist turns the same way within
+    it. The pose is the same, so the camera's frame and the plan taken at home hold. Raises
+    the first approach's :class:`SafetyError` when no winding passes."""
+    T_home = planner.kin.fk(home_q_rad) @ planner.scene.config.T_flange_tcp
+    path = interpolate_poses(T_home, hover_start)
+    try:
+        return planner.segment(path, home_q_rad, speed_mps, 0.2, "approach"), home_q_rad
+    except SafetyError as e:
+        first = e
+    limits = planner.kin.arm.joint_limits_rad
+    for j in (5, 4, 3):
+        for turn in (-2.0 * math.pi, 2.0 * math.pi):
+            q = home_q_rad.copy()
+            q[j] += turn
+            if not limits[j, 0] <= q[j] <= limits[j, 1]:
+                continue
+            try:
+                return planner.segment(path, q, speed_mps, 0.2, "approach"), q
+            except SafetyError:
+                continue
+    raise first
+
+
 def return_segment(
     planner: SegmentPlanner,
     hover: F64,

@@ -35,6 +35,7 @@ from .plan_frames import arm_in_band, capture_plan_frames, validate_plan_frames
 from .scene import Scene, SceneConfig, build_scene
 from .segments import (
     SegmentPlanner,
+    approach_from_home,
     arc_length_m,
     interpolate_poses,
     lifted,
@@ -357,9 +358,8 @@ def run_session(
     poses = np.asarray(plan.poses)
     hover = lifted(poses, cfg.lift_m)
     T_home = kin.fk(home) @ scene.config.T_flange_tcp
-    approach = planner.segment(
-        interpolate_poses(T_home, hover[0]), home, cfg.travel_speed_mps, 0.2, "approach"
-    )
+    approach, home = approach_from_home(planner, home, hover[0], cfg.travel_speed_mps)
+    scene.set_joints(data, home)  # the same pose (a wrist perhaps wound the other way)
     q_hover = approach.q_rad[-1]
     descend = planner.segment(
         interpolate_poses(hover[0], poses[0], 0.001),
