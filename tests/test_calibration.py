@@ -133,3 +133,15 @@ def test_board_spec_validation() -> None:
     with pytest.raises(InputError, match="marker side"):
         BoardSpec(square_m=0.02, marker_m=0.03)
     assert BoardSpec().image(4000).shape == (round(0.18 * 4000), round(0.24 * 4000))
+
+
+def test_a_transform_saved_the_other_way_round_is_named_as_such(tmp_path: Path) -> None:
+    f = tmp_path / "T.json"
+    f.write_text(json.dumps({"T_camera_robot": np.eye(4).tolist()}))
+    with pytest.raises(
+        InputError, match="holds 'T_camera_robot', the inverse of the 'T_robot_camera'"
+    ):
+        load_transform(f)
+    # under its own name, or as a bare matrix, it is read
+    f.write_text(json.dumps({"T_robot_camera": np.eye(4).tolist()}))
+    np.testing.assert_array_equal(load_transform(f), np.eye(4))

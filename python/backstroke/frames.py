@@ -58,6 +58,14 @@ def check_offset(name: str, T: NDArray[np.float64], max_offset_m: float) -> None
         )
 
 
+def _inverse_name(name: str) -> str | None:
+    """``T_b_a`` for a transform named ``T_a_b`` (maps frame-b points into frame a), else None."""
+    parts = name.split("_")
+    if len(parts) == 3 and parts[0] == "T" and all(parts[1:]):
+        return f"T_{parts[2]}_{parts[1]}"
+    return None
+
+
 def load_transform(
     path: str | Path, name: str = "T_robot_camera", max_offset_m: float | None = None
 ) -> NDArray[np.float64]:
@@ -71,6 +79,13 @@ def load_transform(
                 data = data[key]
                 break
         else:
+            inverse = _inverse_name(name)
+            if inverse is not None and inverse in data:
+                raise InputError(
+                    f"transform file {str(p)!r} holds {inverse!r}, the inverse of the "
+                    f"{name!r} needed here (the other direction between the two frames): "
+                    f"invert it, or save it as {name!r} if it is that one"
+                )
             raise InputError(
                 f"transform file {str(p)!r}: expected a 4x4 list or an object with key "
                 f"{name!r} or 'matrix', got keys {sorted(data)}"
