@@ -4,15 +4,16 @@ usage block, or an attempt to allocate what the input claims (issue 13, parts 4,
 
 from __future__ import annotations
 
+import functools
 import sqlite3
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import refused
 from PIL import Image
 
 import backstroke
-from backstroke.cli import main
 from backstroke.depth_io import MAX_FRAME_PIXELS, load_depth
 from backstroke.errors import InputError
 
@@ -26,16 +27,7 @@ def cam(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return d
 
 
-def _refused(capsys: pytest.CaptureFixture[str], argv: list[str], match: str) -> str:
-    """Exit 2 and the refusal as one line (after any progress notices the command printed)."""
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    lines = err.splitlines()
-    assert sum("error" in line for line in lines) == 1 and "error: " in lines[-1], err
-    lines = lines[-1:]
-    assert match in lines[0], lines[0]
-    return lines[0]
+_refused = functools.partial(refused, after_notices=True)
 
 
 def _plan(cam: Path, depth: Path | str, *extra: str) -> list[str]:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import refused as _refused
 
 import backstroke
 from backstroke.bodies import parse_anny_spec
@@ -25,17 +26,6 @@ from backstroke.errors import FitError, InputError
 from backstroke.frames import save_transform
 from backstroke.population.ray_address import check_ray_address, ray_endpoint
 from backstroke.population.sweep import methods_arg, speeds_arg
-
-
-def _refused(capsys: pytest.CaptureFixture[str], argv: list[str], match: str) -> str:
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    lines = err.splitlines()
-    assert len(lines) == 1 and "error: " in lines[0], err
-    assert match in lines[0], lines[0]
-    return lines[0]
-
 
 # --- 1. an empty item in a comma list ------------------------------------------------------
 

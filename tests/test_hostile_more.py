@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _cli import refused as _refused
 
 import backstroke
 from backstroke import STROKE_SEED_RAD, UR3e
@@ -17,16 +18,6 @@ from backstroke.cli import main
 from backstroke.errors import SafetyError
 from backstroke.export import stroke_trajectory
 from backstroke.ur.path_check import MAX_PATH_DEVIATION_M, path_deviation_m
-
-
-def _refused(capsys: pytest.CaptureFixture[str], argv: list[str], match: str) -> str:
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    lines = err.splitlines()
-    assert len(lines) == 1 and "error: " in lines[0], err
-    assert match in lines[0], lines[0]
-    return lines[0]
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _cli import refused as _refused
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -169,13 +170,6 @@ def test_a_masked_depth_array_is_refused_not_planned_through_its_mask(depth, met
 def test_t_robot_camera_is_checked_alike_by_every_method(depth, method, T, match) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(InputError, match=f"T_robot_camera.*{match}"):
         plan_stroke(depth, K, START, END, method=method, T_robot_camera=T)
-
-
-def _refused(capsys: pytest.CaptureFixture[str], argv: list[str], match: str) -> None:
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert len(err.splitlines()) == 1 and match in err, err
 
 
 def test_cli_refuses_a_closed_loop_and_a_hairpin(

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _cli import refused as _refused
 
 from backstroke import UR3e
 from backstroke.cli import main
@@ -43,15 +44,6 @@ def _write(tmp_path: Path, doc: dict[str, Any] | str, name: str = "plan.json") -
     p = tmp_path / name
     p.write_text(doc if isinstance(doc, str) else json.dumps(doc))
     return str(p)
-
-
-def _refused(capsys: pytest.CaptureFixture[str], argv: list[str], *needles: str) -> str:
-    assert main(argv) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
-    for n in needles:
-        assert n in err, err
-    return err
 
 
 def test_a_consistent_plan_dry_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
