@@ -241,15 +241,26 @@ fn residual_samples(
 mod tests {
     use super::*;
     use crate::camera::DepthView;
-    use crate::surface::test_backs::{camera, errors, render, smooth, SIGMA_1, SIGMA_8};
+    use crate::surface::test_backs::{
+        camera, errors, path_pixels, render, smooth, SIGMA_1, SIGMA_8,
+    };
     use crate::surface::SurfaceConfig;
-    use crate::surface_stroke::{plan_surface_stroke, SurfacePlanConfig};
+    use crate::surface_stroke::{plan_surface_stroke, SurfacePlan, SurfacePlanConfig};
 
     /// A bony bump on the path 3 cm from its middle: 1.5 mm high, σ 4 mm (its normal turns
     /// some 13° within a centimetre, as a thin back's spinous process).
     fn bumpy(x: f64, y: f64) -> f64 {
         let (dx, dy) = (x - 0.006, y - 0.03);
         smooth(x, y) + 0.0015 * (-(dx * dx + dy * dy) / (2.0 * 0.004f64.powi(2))).exp()
+    }
+
+    /// The default surface plan with `surface` along `pixels`.
+    fn plan(view: &DepthView<'_>, pixels: &[[f64; 2]], surface: SurfaceConfig) -> SurfacePlan {
+        let cfg = SurfacePlanConfig {
+            surface,
+            ..SurfacePlanConfig::default()
+        };
+        plan_surface_stroke(view, &camera(), pixels, &cfg, None).unwrap()
     }
 
     fn off() -> SurfaceConfig {
@@ -276,23 +287,13 @@ mod tests {
     #[test]
     fn a_smooth_back_is_fitted_as_it_was() {
         let k = camera();
-        let path = |x: f64, y: f64| {
-            let z = smooth(x, y);
-            [k.fx * x / z + k.ppx, k.fy * y / z + k.ppy]
-        };
-        let pixels = [path(0.006, -0.12), path(0.006, 0.12)];
+        let pixels = path_pixels(&k, &smooth, 0.006);
         for sigma in [SIGMA_8, SIGMA_1] {
             for seed in 0..3 {
                 let depth = render(&k, &smooth, sigma, seed);
                 let view = DepthView::Metres(depth.view());
-                let plan = |surface| {
-                    let cfg = SurfacePlanConfig {
-                        surface,
-                        ..SurfacePlanConfig::default()
-                    };
-                    plan_surface_stroke(&view, &k, &pixels, &cfg, None).unwrap()
-                };
-                let (with, without) = (plan(SurfaceConfig::default()), plan(off()));
+                let with = plan(&view, &pixels, SurfaceConfig::default());
+                let without = plan(&view, &pixels, off());
                 assert_eq!(
                     with.normals_camera, without.normals_camera,
                     "σ {sigma}, seed {seed}"
@@ -307,11 +308,7 @@ mod tests {
         // Depth rounded to 1 mm with little noise: the residuals are the rounding's staircase,
         // which neither the detail nor the local penalty may take for the back's shape.
         let k = camera();
-        let path = |x: f64, y: f64| {
-            let z = bumpy(x, y);
-            [k.fx * x / z + k.ppx, k.fy * y / z + k.ppy]
-        };
-        let pixels = [path(0.006, -0.12), path(0.006, 0.12)];
+        let pixels = path_pixels(&k, &bumpy, 0.006);
         let global = SurfaceConfig {
             local_penalty: false,
             ..off()
@@ -327,19 +324,13 @@ mod tests {
                 },
                 DepthView::Metres(metres.view()),
             ] {
-                let plan = |surface| {
-                    let cfg = SurfacePlanConfig {
-                        surface,
-                        ..SurfacePlanConfig::default()
-                    };
-                    plan_surface_stroke(&view, &k, &pixels, &cfg, None).unwrap()
-                };
-                let (default, global) = (plan(SurfaceConfig::default()), plan(global));
+                let default = plan(&view, &pixels, SurfaceConfig::default());
+                let global = plan(&view, &pixels, global);
                 assert_eq!(default.normals_camera, global.normals_camera, "σ {sigma}");
             }
         }
-        // The same back with noise of a third of a millimetre before the rounding is dithered:
-        // its bump gets detail.
+        // The mean of 8 such frames with a D435's noise (1.2 mm) before each rounding is
+        // dithered: its bump gets detail.
         let mut sum = ndarray::Array2::<f32>::zeros((k.height, k.width));
         for seed in 0..8 {
             let raw = render(&k, &bumpy, 0.0012, seed).mapv(|z| (z as f64 * 1000.0).round());

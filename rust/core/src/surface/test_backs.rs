@@ -53,12 +53,8 @@ pub(crate) fn errors(
         surface: *surface,
         ..SurfacePlanConfig::default()
     };
-    let px = |y: f64| {
-        let z = g(x_m, y);
-        [k.fx * x_m / z + k.ppx, k.fy * y / z + k.ppy]
-    };
     let view = DepthView::Metres(depth.view());
-    let plan = plan_surface_stroke(&view, k, &[px(-0.12), px(0.12)], &cfg, None).unwrap();
+    let plan = plan_surface_stroke(&view, k, &path_pixels(k, g, x_m), &cfg, None).unwrap();
     let h = 1e-6;
     let (mut sum, mut max) = (0.0, 0.0f64);
     for (p, n) in plan.waypoints_camera.iter().zip(&plan.normals_camera) {
@@ -69,6 +65,14 @@ pub(crate) fn errors(
         max = max.max(e);
     }
     (sum / plan.normals_camera.len() as f64, max)
+}
+
+/// The image pixels of the path `x = x_m`, `y` from −0.12 to 0.12 m, on the back `g`.
+pub(crate) fn path_pixels(k: &Intrinsics, g: &dyn Fn(f64, f64) -> f64, x_m: f64) -> [[f64; 2]; 2] {
+    [-0.12, 0.12].map(|y| {
+        let z = g(x_m, y);
+        [k.fx * x_m / z + k.ppx, k.fy * y / z + k.ppy]
+    })
 }
 
 pub(crate) fn camera() -> Intrinsics {
