@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from .. import _outfile
 from .._outfile import StagedOutputs
 from ..errors import InputError
 from . import _args
@@ -70,16 +71,13 @@ def open_view(args: argparse.Namespace, command: str, staged: StagedOutputs) -> 
 
 
 def check_writable(path: str) -> None:
-    """Refuses (one line, before any work) a ``--rerun-save`` name that is not ``.rrd`` or
-    that cannot be created: its folder missing, not a folder or not writable, or the name a
-    folder. rerun's file sink raised a RuntimeError for these (exit 3, "internal error")."""
+    """Refuses (one line, before any work) a ``--rerun-save`` name that is not ``.rrd``, an
+    existing recording that is read-only, or a name that cannot be created (its folder
+    missing, not a folder or not writable, or the name a folder: ``_outfile.check_writable``).
+    rerun's file sink raised a RuntimeError for these (exit 3, "internal error")."""
     if not str(path).endswith(".rrd"):
         raise InputError(f"--rerun-save needs a .rrd file name, got {path!r}")
     target = Path(path)
-    folder = target.parent
-    if target.is_dir():
-        raise InputError(f"--rerun-save {path!r} is a folder; give a FILE.rrd name")
-    if not folder.is_dir():
-        raise InputError(f"--rerun-save {path!r}: the folder {str(folder)!r} does not exist")
-    if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+    if target.is_file() and not os.access(target, os.W_OK):
         raise InputError(f"--rerun-save {path!r}: not writable here")
+    _outfile.check_writable(path, "--rerun-save")

@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-from .._outfile import StagedOutputs, write_text
+from .._outfile import StagedOutputs
 from ..camera import Intrinsics, load_intrinsics
 from ..depth_io import load_depth
 from ..errors import InputError
@@ -327,15 +327,11 @@ def make_plan(args: argparse.Namespace) -> StrokePlan:
     )
 
 
-def write_json(doc: dict[str, Any], out: str | None, staged: StagedOutputs | None = None) -> None:
-    """The plan JSON to ``out`` (staged in ``staged`` when given: renamed on success), or to
-    stdout."""
+def write_json(doc: dict[str, Any], out: str | None, staged: StagedOutputs) -> None:
+    """The plan JSON to ``out`` (staged in ``staged``: renamed on success), or to stdout."""
     text = json.dumps(doc)
     if out:
-        if staged is None:
-            write_text(out, text + "\n", "--out")
-        else:
-            staged.write_text(out, text + "\n", "--out")
+        staged.write_text(out, text + "\n", "--out")
     else:
         sys.stdout.write(text + "\n")
 
