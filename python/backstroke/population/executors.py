@@ -108,15 +108,18 @@ class RayExecutor:
         self.address = address
         self.workers = default_workers() if workers is None else workers
         self._started = False
+        self._address_answered = False
 
     def check_address(self) -> None:
         """Raises :class:`InputError` within seconds when nothing answers at the cluster
         address (Ray itself retries one for minutes: :mod:`.ray_address`); ``"local"`` and
-        None pass."""
-        if self.address is None or self.address == "local":
+        None pass. Once the address has answered it is not asked again (the command checks it
+        before ``--out`` is made, ``ray.init`` after)."""
+        if self.address is None or self.address == "local" or self._address_answered:
             return
         target = _bootstrap_address(self.address)
         check_ray_address(target, given=None if target == self.address else self.address)
+        self._address_answered = True
 
     def _init(self) -> Any:
         ray = require("ray")
