@@ -52,8 +52,13 @@ def test_a_rolled_camera_plans_the_same_stroke(quarter_turns: int) -> None:
     d2, k2, px, back = _rolled(depth, k, quarter_turns)
     rolled = backstroke.plan_stroke(d2, k2, px(START_PX), px(END_PX))
     assert len(rolled.normals_camera) == len(plan.normals_camera)
-    assert _angles_deg(back(rolled.normals_camera), plan.normals_camera).max() < 1e-4
-    np.testing.assert_allclose(back(rolled.waypoints_camera), plan.waypoints_camera, atol=1e-7)
+    assert rolled.n_points == plan.n_points
+    # The same pixels: the lattice's, and those it passed over (the band's footprint), which
+    # the fit takes in the image's row order. A rolled image orders them otherwise, and the
+    # robust scale's subsample and the sums' rounding follow: 0.003–0.005° (the lattice's own
+    # samples alone agreed to 1e-6°), a hundredth of one frame's noise error.
+    assert _angles_deg(back(rolled.normals_camera), plan.normals_camera).max() < 0.02
+    np.testing.assert_allclose(back(rolled.waypoints_camera), plan.waypoints_camera, atol=2e-6)
 
 
 def _at_arc(plan: backstroke.StrokePlan, arc_m: np.ndarray, values: np.ndarray) -> np.ndarray:

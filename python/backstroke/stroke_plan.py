@@ -31,7 +31,8 @@ class StrokePlan:
     fit_rms_m: float
     """RMS residual of the fit's inliers (m)."""
     n_points: int
-    """Valid depth samples on the segment (holes dropped)."""
+    """Valid depth samples on the segment (holes dropped); for ``surface``, the band's pixels
+    with valid depth, each counted once."""
     n_inliers: int
     """Samples the robust fit kept."""
     max_gap_m: float

@@ -23,6 +23,9 @@ fn bench_surface(c: &mut Criterion) {
     // 35 cm on the back at ~0.55 m: 0.35 m × 426 px / 0.55 m ≈ 271 px.
     let straight = [[456.0, 100.0], [456.0, 371.0]];
     let curved = [[456.0, 100.0], [490.0, 235.0], [456.0, 371.0]];
+    // The same 35 cm at 45° to the image's columns (a camera rolled by 45°, or a diagonal
+    // stroke): the band's pixels no longer lie on the lattice (see `surface/footprint.rs`).
+    let oblique = [[360.2, 139.7], [551.8, 331.3]];
     let cfg = SurfacePlanConfig::default();
     let surface = Surface::fit(&view, &k, &straight, &SurfaceConfig::default(), None).unwrap();
 
@@ -38,6 +41,9 @@ fn bench_surface(c: &mut Criterion) {
     });
     group.bench_function("plan_curved_via", |b| {
         b.iter(|| black_box(plan_surface_stroke(&view, &k, &curved, &cfg, None).unwrap()))
+    });
+    group.bench_function("plan_oblique_45deg", |b| {
+        b.iter(|| black_box(plan_surface_stroke(&view, &k, &oblique, &cfg, None).unwrap()))
     });
     let segment = Segment {
         start_px: [456.0, 90.0],

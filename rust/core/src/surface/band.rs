@@ -59,6 +59,17 @@ impl<'a, 'd> Sampler<'a, 'd> {
         }
     }
 
+    /// The camera point of pixel `(iu, iv)` of the image, or None (hole, out of range,
+    /// vetoed).
+    pub(super) fn at_pixel(&self, iu: usize, iv: usize) -> Option<[f64; 3]> {
+        match self.depth {
+            DepthView::Raw { data, depth_scale } => self
+                .pixel_or_veto(iu, iv, &|r, c| data[(r, c)] as f64 * depth_scale)
+                .ok(),
+            DepthView::Metres(d) => self.pixel_or_veto(iu, iv, &|r, c| d[(r, c)] as f64).ok(),
+        }
+    }
+
     #[inline(always)]
     fn sample(&self, u: f64, v: f64, z_at: &impl Fn(usize, usize) -> f64) -> Option<[f64; 3]> {
         self.sample_or_veto(u, v, z_at).ok()
@@ -73,16 +84,34 @@ impl<'a, 'd> Sampler<'a, 'd> {
         v: f64,
         z_at: &impl Fn(usize, usize) -> f64,
     ) -> std::result::Result<[f64; 3], bool> {
-        // Nearest pixel; the cast truncates, which is rounding for u, v > −0.5 (and avoids a
-        // libm call per pixel). NaN fails the test. Through i64 (the cheaper conversion):
-        // the same index below 2⁶³, and beyond it one the image does not hold either way.
+        match self.nearest(u, v) {
+            Some((iu, iv)) => self.pixel_or_veto(iu, iv, z_at),
+            None => Err(false),
+        }
+    }
+
+    /// The pixel `(column, row)` nearest `(u, v)`, or None outside the image.
+    #[inline(always)]
+    fn nearest(&self, u: f64, v: f64) -> Option<(usize, usize)> {
+        // The cast truncates, which is rounding for u, v > −0.5 (and avoids a libm call per
+        // pixel). NaN fails the test. Through i64 (the cheaper conversion): the same index
+        // below 2⁶³, and beyond it one the image does not hold either way.
         if !(u > -0.5 && v > -0.5) {
-            return Err(false);
+            return None;
         }
         let (iu, iv) = ((u + 0.5) as i64 as usize, (v + 0.5) as i64 as usize);
-        if iu >= self.ray_x.len() || iv >= self.ray_y.len() {
-            return Err(false);
-        }
+        (iu < self.ray_x.len() && iv < self.ray_y.len()).then_some((iu, iv))
+    }
+
+    /// The camera point of pixel `(iu, iv)` (inside the image), or why not: `Err(true)` when
+    /// the `keep` filter vetoed it, `Err(false)` at a hole or out of range.
+    #[inline(always)]
+    fn pixel_or_veto(
+        &self,
+        iu: usize,
+        iv: usize,
+        z_at: &impl Fn(usize, usize) -> f64,
+    ) -> std::result::Result<[f64; 3], bool> {
         // 0 is "no depth" (a raw 0 scales to 0); NaN fails every comparison.
         let z = z_at(iv, iu);
         if !(z > 0.0 && self.range.accepts(z)) {
@@ -109,7 +138,13 @@ pub(super) struct Lattice {
     /// Per sample, whether the `keep` filter vetoed it (the arm's own pixel); empty when no
     /// filter was given.
     pub vetoed: Vec<bool>,
+    /// Per sample, its pixel `[column, row]`, [`NO_PIXEL`] outside the image (images are at
+    /// most 4096 pixels wide and high).
+    pub pixel: Vec<[u16; 2]>,
 }
+
+/// [`Lattice::pixel`] of a sample outside the image.
+pub(super) const NO_PIXEL: [u16; 2] = [u16::MAX; 2];
 
 impl Lattice {
     /// The lattice, its points in `storage` (taken: a previous fit's buffer, reused).
@@ -169,13 +204,22 @@ impl Lattice {
         // back.
         let track = sampler.keep.is_some();
         let mut vetoed = Vec::with_capacity(if track { ni * nj } else { 0 });
+        let mut pixel = Vec::with_capacity(ni * nj);
         for i in 0..ni {
             let (c, t) = curve.at_from(i as f64 * stride, &mut cursor);
             let across = [-t[1], t[0]];
             for j in -half..=half {
                 let d = j as f64 * stride;
-                let sample =
-                    sampler.sample_or_veto(c[0] + d * across[0], c[1] + d * across[1], z_at);
+                let sample = match sampler.nearest(c[0] + d * across[0], c[1] + d * across[1]) {
+                    Some((iu, iv)) => {
+                        pixel.push([iu as u16, iv as u16]);
+                        sampler.pixel_or_veto(iu, iv, z_at)
+                    }
+                    None => {
+                        pixel.push(NO_PIXEL);
+                        Err(false)
+                    }
+                };
                 if track {
                     vetoed.push(sample == Err(true));
                 }
@@ -195,7 +239,34 @@ impl Lattice {
             p,
             n_valid,
             vetoed,
+            pixel,
         }
+    }
+
+    /// Whether the samples are the pixels of an image-aligned grid: sample `(i, j)` at the
+    /// first sample's pixel plus `i·A + j·B`, with `A` and `B` perpendicular one-pixel steps
+    /// along the image's rows or columns (a straight path along a column or a row, the
+    /// lattice a pixel apart): then every pixel of the band is taken once and none is skipped.
+    pub(super) fn is_pixel_grid(&self) -> bool {
+        let (ni, nj, p) = (self.ni, self.nj, &self.pixel);
+        if ni < 2 || nj < 2 || p.len() != ni * nj || p.contains(&NO_PIXEL) {
+            return false;
+        }
+        let step =
+            |a: [u16; 2], b: [u16; 2]| [b[0] as i32 - a[0] as i32, b[1] as i32 - a[1] as i32];
+        let (a, b) = (step(p[0], p[nj]), step(p[0], p[1]));
+        let unit = |s: [i32; 2]| s[0].abs() + s[1].abs() == 1;
+        if !unit(a) || !unit(b) || a[0] * b[0] + a[1] * b[1] != 0 {
+            return false;
+        }
+        let origin = [p[0][0] as i32, p[0][1] as i32];
+        p.chunks_exact(nj).enumerate().all(|(i, row)| {
+            let start = [origin[0] + i as i32 * a[0], origin[1] + i as i32 * a[1]];
+            row.iter().enumerate().all(|(j, q)| {
+                q[0] as i32 == start[0] + j as i32 * b[0]
+                    && q[1] as i32 == start[1] + j as i32 * b[1]
+            })
+        })
     }
 
     /// Whether lattice column `jj` lies in the inner half of the band.
@@ -253,6 +324,8 @@ pub(super) struct Regions {
     pub near: Vec<usize>,
     /// Moments of each region's points about the reference point.
     pub moments: Vec<Moments>,
+    /// The smallest depth step between neighbours that split two regions (metres).
+    pub min_jump_m: f64,
 }
 
 /// The root of `k` in the forest `parent` (every pointer goes to a smaller index), halving
@@ -369,6 +442,7 @@ impl Regions {
             size,
             near,
             moments,
+            min_jump_m,
         }
     }
 
@@ -486,6 +560,7 @@ mod tests {
             p,
             n_valid,
             vetoed: Vec::new(),
+            pixel: Vec::new(),
         }
     }
 

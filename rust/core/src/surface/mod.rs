@@ -2,7 +2,9 @@
 //!
 //! 1. **Band.** The depth pixels in a band around the image path (±`band_m` across, measured
 //!    on the back, and `margin_m` beyond each end) are taken on a lattice: stations every
-//!    `stride_px` pixels of arc length along the path, and every `stride_px` across it.
+//!    `stride_px` pixels of arc length along the path, and every `stride_px` across it. The
+//!    fit takes each pixel inside the lattice once (`footprint.rs`): an oblique or curved
+//!    path's lattice takes some pixels twice and passes others over.
 //! 2. **One surface.** Lattice neighbours whose depths differ by more than a surface seen at
 //!    80° incidence could explain (and at least [`JUMP_M`]) are not connected; the connected
 //!    region with most samples near the path is the back. Other regions (beyond a hand lying
@@ -25,6 +27,7 @@ mod band;
 mod cast;
 pub mod curve;
 pub mod detail;
+mod footprint;
 pub mod penalty;
 mod robust;
 pub mod spline;
@@ -40,6 +43,7 @@ use band::{Lattice, Regions, Sampler, NO_REGION};
 pub(crate) use cast::{Caster, DiscRule};
 use curve::{validate_path, ImageCurve};
 use detail::DETAIL_PENALTY;
+use footprint::Footprint;
 use robust::{Accumulator, Bins, FitBuffers, Robust};
 use spline::{Axis, HeightField};
 
@@ -106,6 +110,7 @@ struct Workspace {
     member: Vec<bool>,
     weight: Vec<f64>,
     acc: Vec<[f64; 4]>,
+    map: Vec<u32>,
     fit: FitBuffers,
 }
 
@@ -296,7 +301,7 @@ pub struct Surface {
     pub path_px: [f64; 2],
     /// Pixels per metre on the back (at the median depth along the path).
     pub px_per_m: f64,
-    /// Lattice samples with valid depth.
+    /// The band's pixels with valid depth, each once (the fit's samples).
     pub n_points: usize,
     /// Samples with weight > 0 in the final fit.
     pub n_inliers: usize,
@@ -447,6 +452,10 @@ impl Surface {
             });
         }
 
+        // The band's pixels once each, for the fit.
+        let footprint = Footprint::build(&lattice, &regions, &sampler, stride, f, &mut ws.map);
+        let n_fit = n_points - footprint.repeated_valid + footprint.extra.len();
+
         // Frame of the back's principal plane, from the main region's moments.
         let nm = n_main as f64;
         let mean = Vector3::from(moments.s) / nm;
@@ -493,6 +502,8 @@ impl Surface {
         // main region's and the other samples within `BOX_HEIGHT_M` of its plane (the wall
         // past the silhouette, seen beside a flank, would widen the grid many times over).
         let mut local = lattice.p;
+        local.extend_from_slice(&footprint.extra);
+        regions.label.extend_from_slice(&footprint.extra_label);
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for (q, &l) in local.iter_mut().zip(&regions.label) {
             let d = [q[0] - origin.x, q[1] - origin.y, q[2] - origin.z];
@@ -529,7 +540,12 @@ impl Surface {
         for (k, (q, &l)) in local.iter().zip(&regions.label).enumerate() {
             let c = bins.cell(q);
             cell.push(c);
-            member.push(l == main);
+            // A repeated pixel is the fit's once, as its first sample.
+            let fresh = !footprint.repeats(k);
+            member.push(fresh && l == main);
+            if !fresh {
+                continue;
+            }
             if l == main {
                 acc.add(c, q, 1.0);
             } else if l != NO_REGION && regions.size[l as usize] >= 4 && q[2].abs() <= BOX_HEIGHT_M
@@ -547,7 +563,7 @@ impl Surface {
             adaptive_penalty: config.adaptive_penalty,
             local_penalty: config.local_penalty,
             quantum_m,
-            n_valid: n_points,
+            n_valid: n_fit,
         };
         let buf = &mut ws.fit;
         let field = robust.fit(&mut acc, buf)?;
@@ -596,6 +612,15 @@ impl Surface {
             });
         }
         let rms_m = (ss / sw).sqrt();
+        // Each lattice sample's weight: its pixel's in the fit.
+        let lattice_weight: std::borrow::Cow<'_, [f64]> = if footprint.owner.is_empty() {
+            std::borrow::Cow::Borrowed(&weight[..total])
+        } else {
+            (0..total)
+                .map(|k| weight[footprint.owner[k] as usize])
+                .collect()
+        };
+        let lw = &lattice_weight[..];
 
         // Coverage along the path: stations with an inlier in the inner half of the band.
         let near_cols: Vec<usize> = (0..nj).filter(|&jj| lattice_near(jj, half)).collect();
@@ -630,7 +655,7 @@ impl Surface {
         // A gap the arm's own pixels make is the arm in the camera's view, not the back's.
         let arm_gap = |gap_m: f64, stations: std::ops::Range<usize>| -> Error {
             let at_m = stations.start.saturating_sub(i0) as f64 * m_per_station;
-            match arm_share(&lattice.vetoed, &weight, nj, stations, &|jj| {
+            match arm_share(&lattice.vetoed, lw, nj, stations, &|jj| {
                 lattice_near(jj, half)
             }) {
                 Some(share) => Error::ArmInView {
@@ -650,7 +675,7 @@ impl Surface {
         if seen > config.max_gap_m {
             return Err(arm_gap(seen, stations));
         }
-        let covered = coverage(&|k| weight[k] > 0.0);
+        let covered = coverage(&|k| lw[k] > 0.0);
         let first = covered.iter().position(|&c| c);
         let last = covered.iter().rposition(|&c| c);
         let (Some(first), Some(last)) = (first, last) else {
@@ -678,7 +703,7 @@ impl Surface {
             return Err(arm_gap(max_gap_m, stations));
         }
         if let Some(e) = edge_check(
-            &weight,
+            lw,
             &lattice.vetoed,
             &config,
             i0,
@@ -716,9 +741,10 @@ impl Surface {
         let centre_line = centre_points
             .iter()
             .zip(i0..=i1)
-            .map(|(&p, i)| (Vector3::from(p), weight[i * nj + half as usize] > 0.0))
+            .map(|(&p, i)| (Vector3::from(p), lw[i * nj + half as usize] > 0.0))
             .filter(|(p, _)| p.z > 0.0)
             .collect();
+        drop(lattice_weight);
         ws.acc = acc.into_storage();
         ws.points = local;
         ws.labels = regions.label;
@@ -734,7 +760,7 @@ impl Surface {
             curve,
             path_px: [l0, l1],
             px_per_m,
-            n_points,
+            n_points: n_fit,
             n_inliers,
             rms_m,
             scale_m: scale,

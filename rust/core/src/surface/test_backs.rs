@@ -48,13 +48,24 @@ pub(crate) fn errors(
     x_m: f64,
     surface: &SurfaceConfig,
 ) -> (f64, f64) {
+    errors_along(k, depth, g, &path_pixels(k, g, x_m), surface)
+}
+
+/// [`errors`] along the image path through `pixels`.
+pub(crate) fn errors_along(
+    k: &Intrinsics,
+    depth: &Array2<f32>,
+    g: &dyn Fn(f64, f64) -> f64,
+    pixels: &[[f64; 2]],
+    surface: &SurfaceConfig,
+) -> (f64, f64) {
     let cfg = SurfacePlanConfig {
         pad_radius_m: 0.0,
         surface: *surface,
         ..SurfacePlanConfig::default()
     };
     let view = DepthView::Metres(depth.view());
-    let plan = plan_surface_stroke(&view, k, &path_pixels(k, g, x_m), &cfg, None).unwrap();
+    let plan = plan_surface_stroke(&view, k, pixels, &cfg, None).unwrap();
     let h = 1e-6;
     let (mut sum, mut max) = (0.0, 0.0f64);
     for (p, n) in plan.waypoints_camera.iter().zip(&plan.normals_camera) {
