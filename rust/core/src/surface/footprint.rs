@@ -94,8 +94,7 @@ impl Footprint {
         // A skipped pixel lies between taken ones along its row or its column.
         let p = &lattice.p;
         let slope = INCIDENCE_TAN / f;
-        for r in 1..bh.saturating_sub(1) {
-            let (first, last) = span[r];
+        for (r, &(first, last)) in span.iter().enumerate().take(bh.saturating_sub(1)).skip(1) {
             if first >= last {
                 continue;
             }
