@@ -51,12 +51,8 @@ impl<'a, 'd> Sampler<'a, 'd> {
     /// vetoed).
     #[inline]
     pub(super) fn at(&self, u: f64, v: f64) -> Option<[f64; 3]> {
-        match self.depth {
-            DepthView::Raw { data, depth_scale } => {
-                self.sample(u, v, &|r, c| data[(r, c)] as f64 * depth_scale)
-            }
-            DepthView::Metres(d) => self.sample(u, v, &|r, c| d[(r, c)] as f64),
-        }
+        self.nearest(u, v)
+            .and_then(|(iu, iv)| self.at_pixel(iu, iv))
     }
 
     /// The camera point of pixel `(iu, iv)` of the image, or None (hole, out of range,
@@ -67,26 +63,6 @@ impl<'a, 'd> Sampler<'a, 'd> {
                 .pixel_or_veto(iu, iv, &|r, c| data[(r, c)] as f64 * depth_scale)
                 .ok(),
             DepthView::Metres(d) => self.pixel_or_veto(iu, iv, &|r, c| d[(r, c)] as f64).ok(),
-        }
-    }
-
-    #[inline(always)]
-    fn sample(&self, u: f64, v: f64, z_at: &impl Fn(usize, usize) -> f64) -> Option<[f64; 3]> {
-        self.sample_or_veto(u, v, z_at).ok()
-    }
-
-    /// [`Self::sample`], telling a point the `keep` filter vetoed (`Err(true)`: the arm's
-    /// own pixel) from a hole (`Err(false)`).
-    #[inline(always)]
-    fn sample_or_veto(
-        &self,
-        u: f64,
-        v: f64,
-        z_at: &impl Fn(usize, usize) -> f64,
-    ) -> std::result::Result<[f64; 3], bool> {
-        match self.nearest(u, v) {
-            Some((iu, iv)) => self.pixel_or_veto(iu, iv, z_at),
-            None => Err(false),
         }
     }
 
