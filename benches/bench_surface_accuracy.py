@@ -6,8 +6,12 @@ population code (``backstroke.population.draw``, seed ``--anny-seed``), each ref
 ``--subdivide`` Loop subdivisions (``load_body``'s, see below) and placed in the demo's
 world; geometric D435 frames (the simulation's artefact model: stereo noise, holes, grazing
 holes, flying pixels, 1 mm quanta; an independent draw per frame) from ``--distance`` metres,
-the camera level with the stroke's middle (drop 0) or ``--drop`` metres below it looking up.
-Strokes: along the spine, 5 cm beside it, across the upper back; 20 and 35 cm (across: 24 cm).
+the camera level with the stroke's middle (drop 0) or ``--drop`` metres below it looking up,
+upright or rolled ``--roll-deg`` about its optical axis (a camera mounted askew: the strokes
+along the spine run diagonally across its image; their pixels are the rolled camera's).
+Strokes: along the spine, 5 cm beside it, across the upper back; 20 and 35 cm (``--lengths``),
+across 24 cm (``--across``). ``--body SPEC`` adds any body ``load_body`` reads (an ANNY
+phenotype and posture, a mesh file).
 
 Three kinds of frame per case, every method on the same one:
 
@@ -193,16 +197,29 @@ def measure_frame(
     return out
 
 
+def strokes_of(
+    lengths_m: tuple[float, ...] = (0.20, 0.35), across_m: tuple[float, ...] = (0.24,)
+) -> tuple[tuple[str, str, float, float], ...]:
+    """The bench's strokes: along the spine and 5 cm beside it at each of ``lengths_m``, across
+    the upper back at each of ``across_m`` (the defaults are :data:`STROKES`)."""
+    out = [(f"along {x * 100:.0f} cm", "along", 0.0, x) for x in lengths_m]
+    out += [(f"beside {x * 100:.0f} cm", "along", 0.05, x) for x in lengths_m]
+    out += [(f"across {x * 100:.0f} cm", "across", 0.0, x) for x in across_m]
+    return tuple(out)
+
+
 def placed_views(
     body: BodyMesh,
     strokes: tuple[tuple[str, str, float, float], ...],
     drops_m: tuple[float, ...],
     distance_m: float,
+    roll_rad: float = 0.0,
 ) -> Iterator[tuple[str, float, Placement, BodyMesh, BodyRenderer, F64]]:
     """Per stroke × camera drop: ``(stroke, drop_m, placement, world, renderer,
-    T_world_camera)``. One world (the first placement's) and one renderer serve every view:
-    each placement moves the body and its camera together, so its camera (4, 4) is
-    re-expressed in that world. The renderer is closed when the views are done."""
+    T_world_camera)``, the camera rolled ``roll_rad`` about its optical axis. One world (the
+    first placement's) and one renderer serve every view: each placement moves the body and
+    its camera together, so its camera (4, 4) is re-expressed in that world. The renderer is
+    closed when the views are done."""
     world: BodyMesh | None = None
     renderer: BodyRenderer | None = None
     T_world0_body = np.eye(4)
@@ -216,6 +233,7 @@ def placed_views(
                     direction=direction,
                     camera_distance_m=distance_m,
                     camera_drop_m=drop,
+                    camera_roll_rad=roll_rad,
                 )
                 if world is None or renderer is None:
                     world = placement.body_world()
@@ -242,14 +260,16 @@ def body_cases(
     subdivide: int = SUBDIVISIONS,
     pad_radius_m: float = backstroke.plan.DEFAULT_PAD_RADIUS_M,
     global_penalty: bool = False,
+    roll_deg: float = 0.0,
 ) -> list[Case]:
-    """Every stroke × camera × frame kind of one body (``spec`` as ``load_body`` reads it)."""
+    """Every stroke × camera × frame kind of one body (``spec`` as ``load_body`` reads it),
+    the camera rolled ``roll_deg`` about its optical axis."""
     from backstroke.sim.depth_camera import D435_NOISE
 
     body = load_body(spec, subdivisions=subdivide)
     cases: list[Case] = []
     for sname, drop, placement, world, renderer, T in placed_views(
-        body, strokes, drops_m, distance_m
+        body, strokes, drops_m, distance_m, float(np.radians(roll_deg))
     ):
         exact = renderer.render_true_m(T)
         noisy = [renderer.frame(T, seed + i, D435_NOISE).depth for i in range(max(frames, 1))]
@@ -406,14 +426,47 @@ def _cell(x: dict[str, Any]) -> str:
     return s + (f" ({x['refused']} refused)" if x["refused"] else "")
 
 
+def _lengths(text: str) -> tuple[float, ...]:
+    """A comma-separated list of stroke lengths (m), each in [0.02, 0.5]."""
+    try:
+        out = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a list of lengths in metres: {text!r}") from None
+    if not out or not all(0.02 <= x <= 0.5 for x in out):
+        raise argparse.ArgumentTypeError(f"stroke lengths must be in [0.02, 0.5] m: {text!r}")
+    return out
+
+
 def main() -> int:
-    ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
+    ap = argparse.ArgumentParser(description=" ".join((__doc__ or "").split("\n\n")[0].split()))
     ap.add_argument("--samples", type=int, default=-1, help="first N sample bodies (-1: all)")
     ap.add_argument("--only", action="append", default=[], help="this sample body (repeat)")
     ap.add_argument("--anny", type=int, default=10, help="ANNY bodies drawn by the population")
     ap.add_argument("--anny-seed", type=int, default=7, help="population seed of those bodies")
     ap.add_argument("--distance", type=float, default=0.55, help="camera distance (m)")
     ap.add_argument("--drop", type=float, default=0.2, help="camera drop below (m)")
+    ap.add_argument(
+        "--roll-deg",
+        type=float,
+        default=0.0,
+        help="camera roll about its optical axis (deg, within ±180): strokes along the spine "
+        "run diagonally across the image",
+    )
+    ap.add_argument(
+        "--lengths",
+        type=_lengths,
+        default=(0.20, 0.35),
+        help="lengths (m, comma-separated) of the strokes along and beside the spine",
+    )
+    ap.add_argument(
+        "--across", type=_lengths, default=(0.24,), help="lengths (m) of the strokes across"
+    )
+    ap.add_argument(
+        "--body",
+        action="append",
+        default=[],
+        help="also this body, as load_body reads it (anny:…,posture=…; a mesh file; repeat)",
+    )
     ap.add_argument("--frames", type=int, default=8, help="frames for the temporal filter")
     ap.add_argument("--max-nn", type=int, default=400, help="Open3D hybrid max_nn")
     ap.add_argument(
@@ -432,6 +485,9 @@ def main() -> int:
         "--cache-dir", help="keep each body's errors here (a rerun reuses them: same arguments)"
     )
     args = ap.parse_args()
+    if not (np.isfinite(args.roll_deg) and abs(args.roll_deg) <= 180.0):
+        ap.error(f"--roll-deg must be within ±180, got {args.roll_deg}")
+    strokes = strokes_of(args.lengths, args.across)
     names = list_samples() if args.samples < 0 else list_samples()[: args.samples]
     if args.only:
         names = args.only
@@ -441,9 +497,11 @@ def main() -> int:
 
         for d in draw_population(args.anny, args.anny_seed):
             specs.append((d.spec, f"anny{args.anny_seed}_{d.body_id}_{d.posture}"))
+    specs += [(spec, spec) for spec in args.body]
     print(
         f"{len(specs)} bodies; load {os.getloadavg()[0]:.1f}; camera {args.distance:.2f} m, "
-        f"drop 0 and {args.drop:.2f} m; subdivide {args.subdivide}; N frames = {args.frames}",
+        f"drop 0 and {args.drop:.2f} m; roll {args.roll_deg:g}°; subdivide {args.subdivide}; "
+        f"N frames = {args.frames}",
         file=sys.stderr,
     )
     jobs = [
@@ -457,6 +515,8 @@ def main() -> int:
             "max_nn": args.max_nn,
             "subdivide": args.subdivide,
             "global_penalty": args.global_penalty,
+            "roll_deg": args.roll_deg,
+            "strokes": strokes,
         }
         for spec, name in specs
     ]
@@ -464,6 +524,8 @@ def main() -> int:
         os.makedirs(args.cache_dir, exist_ok=True)
         for job in jobs:
             key = f"{job['name']}_d{args.distance:.2f}_f{args.frames}_s{args.seed}_n{args.max_nn}"
+            key += f"_drop{args.drop:g}_roll{args.roll_deg:g}"
+            key += "_L" + "-".join(f"{x:g}" for x in args.lengths + args.across)
             key += "_global" if args.global_penalty else ""
             job["save"] = os.path.join(args.cache_dir, f"{key}_sub{args.subdivide}.json")
     t0 = time.perf_counter()
@@ -471,7 +533,8 @@ def main() -> int:
     rows = table(cases)
     bodies = per_body(cases)
     print(
-        f"camera {args.distance:.2f} m; {len(specs) - len(failed)}/{len(specs)} bodies; "
+        f"camera {args.distance:.2f} m, roll {args.roll_deg:g}°; "
+        f"{len(specs) - len(failed)}/{len(specs)} bodies; "
         f"cells: mean / worst body's mean / max (deg); {time.perf_counter() - t0:.0f} s, "
         f"load {os.getloadavg()[0]:.1f}"
     )

@@ -245,6 +245,39 @@ def test_placement_faces_the_robot(body: BodyMesh) -> None:
     np.testing.assert_allclose(world.closest(pl.markers_m).distance_m, 0.0, atol=1e-9)
 
 
+def test_a_rolled_camera_turns_about_its_optical_axis(body: BodyMesh) -> None:
+    from backstroke.bodies.render import render_depth
+
+    up = place_body(body)
+    assert np.array_equal(place_body(body, camera_roll_rad=0.0).T_world_camera, up.T_world_camera)
+    roll = math.radians(30.0)
+    pl = place_body(body, camera_roll_rad=roll)
+    R0, R = up.T_world_camera[:3, :3], pl.T_world_camera[:3, :3]
+    # same eye and optical axis, a proper rotation, the image axes turned by the roll
+    np.testing.assert_array_equal(pl.T_world_camera[:3, 3], up.T_world_camera[:3, 3])
+    np.testing.assert_allclose(R[:, 2], R0[:, 2], atol=1e-12)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert math.isclose(float(R[:, 0] @ R0[:, 0]), math.cos(roll), abs_tol=1e-12)
+    assert float(R[:, 0] @ R0[:, 1]) > 0  # right-handed about +z: x turns towards y
+    # the stroke's pixels: the upright ones turned by −roll about the principal point
+    k = up.intrinsics
+    c = np.array([k.ppx, k.ppy])
+    rot = np.array([[math.cos(roll), math.sin(roll)], [-math.sin(roll), math.cos(roll)]])
+    np.testing.assert_allclose(pl.markers_px, (up.markers_px - c) @ rot.T + c, atol=1e-9)
+    du, dv = np.subtract(pl.end_px, pl.start_px)
+    assert math.isclose(math.degrees(math.atan2(du, dv)), 30.0, abs_tol=3.0)  # diagonal
+    # the rendered frame is the rolled camera's: the markers' depth at their rolled pixels
+    f = render_depth(pl, seed=3)
+    T = np.linalg.inv(pl.T_world_camera)
+    z_true = (pl.markers_m @ T[:3, :3].T + T[:3, 3])[:, 2]
+    u = np.round(pl.markers_px).astype(int)
+    assert np.abs(f.true_depth_m[u[:, 1], u[:, 0]] - z_true).max() < 2e-3
+    with pytest.raises(InputError, match="camera roll"):
+        place_body(body, camera_roll_rad=float("nan"))
+    with pytest.raises(InputError, match="camera roll"):
+        place_body(body, camera_roll_rad=4.0)
+
+
 def test_geometric_frame_matches_the_mesh(body: BodyMesh) -> None:
     from backstroke.bodies.render import render_depth
 

@@ -6,7 +6,9 @@ towards +y) is turned about z so its back faces ``heading_rad`` (π: world −x,
 robot) and translated so the middle of its stroke lands on ``target_m`` — by default where
 the mannequin's stroke middle is, a point the arm reaches comfortably. The D435 looks at the
 stroke's middle along the back's normal from ``camera_distance_m`` (optionally dropped below
-that normal and looking up), upright, as in the demo.
+that normal and looking up), upright, as in the demo — or rolled about its optical axis by
+``camera_roll_rad`` (a camera mounted askew: a stroke along the spine runs diagonally across
+its image).
 """
 
 from __future__ import annotations
@@ -45,11 +47,22 @@ def d435_intrinsics(
     return fov_intrinsics(width_px, height_px, fovy_deg)
 
 
-def camera_pose(look_at_m: F64, normal: F64, distance_m: float, drop_m: float = 0.0) -> F64:
-    """(4, 4) T_world_camera (OpenCV axes: x right, y down, z forward) of an upright camera at
-    ``distance_m`` along ``normal`` from ``look_at_m``, ``drop_m`` lower, looking at it."""
+def camera_pose(
+    look_at_m: F64,
+    normal: F64,
+    distance_m: float,
+    drop_m: float = 0.0,
+    roll_rad: float = 0.0,
+) -> F64:
+    """(4, 4) T_world_camera (OpenCV axes: x right, y down, z forward) of a camera at
+    ``distance_m`` along ``normal`` from ``look_at_m``, ``drop_m`` lower, looking at it:
+    upright, then rolled by ``roll_rad`` about its optical axis (right-handed about the
+    camera's +z, so the scene turns the other way in its image; within ±π). Roll 0 is the
+    upright pose exactly."""
     if not (math.isfinite(distance_m) and 0.1 <= distance_m <= 3.0):
         raise InputError(f"camera distance must be in [0.1, 3] m, got {distance_m!r}")
+    if not (math.isfinite(roll_rad) and abs(roll_rad) <= math.pi):
+        raise InputError(f"camera roll must be within ±π rad, got {roll_rad!r}")
     p = np.asarray(look_at_m, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)
@@ -61,6 +74,9 @@ def camera_pose(look_at_m: F64, normal: F64, distance_m: float, drop_m: float = 
     r /= np.linalg.norm(r)
     T = np.eye(4)
     T[:3, :3] = np.stack([r, np.cross(f, r), f], axis=1)
+    if roll_rad != 0.0:
+        c, s = math.cos(roll_rad), math.sin(roll_rad)
+        T[:3, :3] = T[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     T[:3, 3] = eye
     return T
 
@@ -125,11 +141,13 @@ def place_body(
     shift_m: tuple[float, float, float] | F64 = (0.0, 0.0, 0.0),
     camera_distance_m: float = 0.52,
     camera_drop_m: float = 0.0,
+    camera_roll_rad: float = 0.0,
     intrinsics: Intrinsics | None = None,
     stroke: StrokeLine | None = None,
 ) -> Placement:
     """Places ``body`` (see the module doc); ``shift_m`` moves it further from the default
-    place (world, m). The stroke comes from :func:`stroke_points` unless given."""
+    place (world, m); ``camera_roll_rad`` rolls the camera about its optical axis
+    (:func:`camera_pose`). The stroke comes from :func:`stroke_points` unless given."""
     line = stroke or stroke_points(body, offset_m, length_m, direction)
     k = intrinsics or d435_intrinsics()
     # body +y (its back's normal) → the heading in the world's horizontal plane
@@ -139,7 +157,9 @@ def place_body(
     R, t = T[:3, :3], T[:3, 3]
     markers = line.markers_m @ R.T + t
     normals = line.normals @ R.T
-    T_wc = camera_pose(_middle(markers), _middle(normals), camera_distance_m, camera_drop_m)
+    T_wc = camera_pose(
+        _middle(markers), _middle(normals), camera_distance_m, camera_drop_m, camera_roll_rad
+    )
     px = project(T_wc, k, markers)
     inside = (
         (px[:, 0] >= 0) & (px[:, 0] <= k.width - 1) & (px[:, 1] >= 0) & (px[:, 1] <= k.height - 1)
