@@ -46,9 +46,11 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
+import hashlib
 import json
 import multiprocessing as mp
 import os
+import re
 import sys
 import time
 from collections.abc import Iterator
@@ -426,6 +428,16 @@ def _cell(x: dict[str, Any]) -> str:
     return s + (f" ({x['refused']} refused)" if x["refused"] else "")
 
 
+def cache_path(cache_dir: str, job: dict[str, Any]) -> str:
+    """The file keeping one body's errors: its name and a digest of every argument of its job
+    (``body_cases``'s keywords), so a rerun reuses it only for the same body, cameras, strokes,
+    frames and noise. The code is not in the key: clear the folder after changing it."""
+    blob = json.dumps({k: v for k, v in job.items() if k != "save"}, sort_keys=True)
+    digest = hashlib.sha256(blob.encode()).hexdigest()[:16]
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", str(job["name"]))[:80]
+    return os.path.join(cache_dir, f"{name}_{digest}.json")
+
+
 def _lengths(text: str) -> tuple[float, ...]:
     """A comma-separated list of stroke lengths (m), each in [0.02, 0.5]."""
     try:
@@ -482,7 +494,9 @@ def main() -> int:
         "local penalty), on the same frames",
     )
     ap.add_argument(
-        "--cache-dir", help="keep each body's errors here (a rerun reuses them: same arguments)"
+        "--cache-dir",
+        help="keep each body's errors here (a rerun with the same arguments reuses them; clear "
+        "it after changing the code)",
     )
     args = ap.parse_args()
     if not (np.isfinite(args.roll_deg) and abs(args.roll_deg) <= 180.0):
@@ -523,11 +537,7 @@ def main() -> int:
     if args.cache_dir:
         os.makedirs(args.cache_dir, exist_ok=True)
         for job in jobs:
-            key = f"{job['name']}_d{args.distance:.2f}_f{args.frames}_s{args.seed}_n{args.max_nn}"
-            key += f"_drop{args.drop:g}_roll{args.roll_deg:g}"
-            key += "_L" + "-".join(f"{x:g}" for x in args.lengths + args.across)
-            key += "_global" if args.global_penalty else ""
-            job["save"] = os.path.join(args.cache_dir, f"{key}_sub{args.subdivide}.json")
+            job["save"] = cache_path(args.cache_dir, job)
     t0 = time.perf_counter()
     cases, failed = run_isolated(jobs, args.jobs, verbose=True)
     rows = table(cases)

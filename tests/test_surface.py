@@ -4,6 +4,7 @@ normal, curved paths through via pixels, robustness, refusals and property tests
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -330,6 +331,39 @@ def test_on_an_anny_back_beside_the_spine_the_surface_beats_pca_and_follows_the_
     # noise-free: the surface's own normal follows the mesh's (measured 0.11° / 0.28°)
     f = exact.errors_deg["surface"]
     assert f.mean() < 0.2 and f.max() < 0.5, (f.mean(), f.max())
+
+
+def test_the_accuracy_bench_caches_each_configuration_apart(tmp_path):
+    # a rerun with another camera drop, roll, distance or stroke set must not reuse the
+    # errors of this one (the key once held neither the drop nor the strokes)
+    h = _harness()
+    assert h.strokes_of() == h.STROKES  # the default strokes, as before the option
+    job = {
+        "spec": "sample:x",
+        "name": "x",
+        "drops_m": (0.0, 0.2),
+        "distance_m": 0.55,
+        "frames": 8,
+        "seed": 0,
+        "max_nn": 400,
+        "subdivide": 2,
+        "global_penalty": False,
+        "roll_deg": 0.0,
+        "strokes": h.strokes_of(),
+    }
+    base = h.cache_path(str(tmp_path), job)
+    assert h.cache_path(str(tmp_path), dict(job)) == base
+    changes = (
+        {"drops_m": (0.0, 0.4)},
+        {"roll_deg": 30.0},
+        {"distance_m": 0.554},
+        {"strokes": h.strokes_of((0.20, 0.40))},
+        {"spec": "anny:weight=1"},
+    )
+    keys = {h.cache_path(str(tmp_path), {**job, **c}) for c in changes}
+    assert base not in keys and len(keys) == len(changes)
+    odd = h.cache_path(str(tmp_path), {**job, "name": "meshes/a b,c=1.obj"})
+    assert os.path.dirname(odd) == str(tmp_path)  # a spec as the name stays one file
 
 
 @pytest.mark.slow
