@@ -70,14 +70,21 @@ from backstroke.still import plan_depth
 
 F64 = NDArray[np.float64]
 
+
 #: (name, direction, offset from the midline (m), length (m)).
-STROKES: tuple[tuple[str, str, float, float], ...] = (
-    ("along 20 cm", "along", 0.0, 0.20),
-    ("along 35 cm", "along", 0.0, 0.35),
-    ("beside 20 cm", "along", 0.05, 0.20),
-    ("beside 35 cm", "along", 0.05, 0.35),
-    ("across 24 cm", "across", 0.0, 0.24),
-)
+def strokes_of(
+    lengths_m: tuple[float, ...] = (0.20, 0.35), across_m: tuple[float, ...] = (0.24,)
+) -> tuple[tuple[str, str, float, float], ...]:
+    """The bench's strokes: along the spine and 5 cm beside it at each of ``lengths_m``, across
+    the upper back at each of ``across_m`` (the defaults give :data:`STROKES`)."""
+    out = [(f"along {x * 100:.0f} cm", "along", 0.0, x) for x in lengths_m]
+    out += [(f"beside {x * 100:.0f} cm", "along", 0.05, x) for x in lengths_m]
+    out += [(f"across {x * 100:.0f} cm", "across", 0.0, x) for x in across_m]
+    return tuple(out)
+
+
+STROKES = strokes_of()
+"""Along 20 and 35 cm, beside 20 and 35 cm, across 24 cm: the bench's default strokes."""
 METHODS = ("surface", "surface_global", "pca", "local_quadratic", "cubic")
 #: Frame kinds, in table order ("N frames" is labelled with the count).
 KINDS = ("1 frame", "N frames", "noise-free")
@@ -197,17 +204,6 @@ def measure_frame(
     out["pca"] = _errors(body, T, w, pca_normals(cloud, w, 0.02, max_nn))
     out["local_quadratic"] = _errors(body, T, w, local_quadratic_normals(cloud, w, 0.02))
     return out
-
-
-def strokes_of(
-    lengths_m: tuple[float, ...] = (0.20, 0.35), across_m: tuple[float, ...] = (0.24,)
-) -> tuple[tuple[str, str, float, float], ...]:
-    """The bench's strokes: along the spine and 5 cm beside it at each of ``lengths_m``, across
-    the upper back at each of ``across_m`` (the defaults are :data:`STROKES`)."""
-    out = [(f"along {x * 100:.0f} cm", "along", 0.0, x) for x in lengths_m]
-    out += [(f"beside {x * 100:.0f} cm", "along", 0.05, x) for x in lengths_m]
-    out += [(f"across {x * 100:.0f} cm", "across", 0.0, x) for x in across_m]
-    return tuple(out)
 
 
 def placed_views(

@@ -304,6 +304,18 @@ pub(super) struct Regions {
     pub min_jump_m: f64,
 }
 
+/// Whether neighbours `spacing_px` pixels apart at depths `z` (valid) and `zm` (metres) lie
+/// on one surface, for a focal length of `f` pixels: their step is at most
+/// `max(min_jump_m, spacing_px·min(z, zm)·tan 80° / f)` (`min_jump_m`: [`JUMP_M`], or more on a
+/// noisy frame). A hole's NaN `zm` fails: the comparisons are `min` and `max` exactly (a NaN
+/// `zm` picks `z`, as `min` does), without their NaN handling.
+#[inline(always)]
+pub(super) fn one_surface(z: f64, zm: f64, spacing_px: f64, f: f64, min_jump_m: f64) -> bool {
+    let lo = if zm < z { zm } else { z };
+    let s = spacing_px * INCIDENCE_TAN / f * lo;
+    (zm - z).abs() <= if s > min_jump_m { s } else { min_jump_m }
+}
+
 /// The root of `k` in the forest `parent` (every pointer goes to a smaller index), halving
 /// the path on the way.
 #[inline]
@@ -333,16 +345,7 @@ impl Regions {
     ) -> Self {
         let (ni, nj) = (lattice.ni, lattice.nj);
         let p = &lattice.p;
-        // spread(min(z, z')) = max(min_jump_m, stride·min(z, z')·tan 80° / f) (`min_jump_m`:
-        // `JUMP_M`, or more on a noisy frame); a hole's NaN fails.
-        // `z` is a valid (positive) depth: the comparisons below are `min` and `max` exactly
-        // (a NaN `zm` picks `z`, as `min` does), without their NaN handling.
-        let slope = stride * INCIDENCE_TAN / f;
-        let joined = |z: f64, zm: f64| {
-            let lo = if zm < z { zm } else { z };
-            let s = slope * lo;
-            (zm - z).abs() <= if s > min_jump_m { s } else { min_jump_m }
-        };
+        let joined = |z: f64, zm: f64| one_surface(z, zm, stride, f, min_jump_m);
         let mut parent = storage;
         parent.clear();
         parent.resize(p.len(), NO_REGION);

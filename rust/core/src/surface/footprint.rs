@@ -10,8 +10,7 @@
 //! taken pixels (on both sides along a row or a column) is added, in the region of the
 //! neighbour whose depth it continues.
 
-use super::band::{Lattice, Regions, Sampler, NO_PIXEL, NO_REGION};
-use super::INCIDENCE_TAN;
+use super::band::{one_surface, Lattice, Regions, Sampler, NO_PIXEL, NO_REGION};
 
 /// A pixel no lattice sample took (in [`Footprint::build`]'s map).
 const FREE: u32 = u32::MAX;
@@ -93,7 +92,6 @@ impl Footprint {
         }
         // A skipped pixel lies between taken ones along its row or its column.
         let p = &lattice.p;
-        let slope = INCIDENCE_TAN / f;
         for (r, &(first, last)) in span.iter().enumerate().take(bh.saturating_sub(1)).skip(1) {
             if first >= last {
                 continue;
@@ -122,9 +120,8 @@ impl Footprint {
                         best = Some((step, k));
                     }
                 }
-                if let Some((step, k)) = best {
-                    let z = q[2].min(p[k as usize][2]);
-                    if step <= (slope * z).max(regions.min_jump_m) {
+                if let Some((_, k)) = best {
+                    if one_surface(q[2], p[k as usize][2], 1.0, f, regions.min_jump_m) {
                         out.extra.push(q);
                         out.extra_label.push(regions.label[k as usize]);
                     }
