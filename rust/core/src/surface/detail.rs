@@ -12,9 +12,15 @@
 //! bins' own robust spread `s` (the camera's noise as a bin's mean carries it, spatially
 //! correlated noise included; at least a tenth of the samples' robust scale, a floor for a
 //! frame nearly free of noise). Noise alone makes `Σ z²` over a 3 × 3 window of
-//! bins a χ² with 9 degrees of freedom; a window beyond
-//! [`SurfaceConfig::detail_threshold`](super::SurfaceConfig::detail_threshold) flags its bins,
-//! and each connected group of flagged bins, grown by a knot, gets one patch.
+//! bins a χ² with 9 degrees of freedom. A window flags its bins when that sum is beyond
+//! [`SurfaceConfig::detail_threshold`](super::SurfaceConfig::detail_threshold) *and* its
+//! residuals are coherent: a bump the knots cannot hold leaves neighbouring bins with
+//! residuals of one sign, the camera's noise on independent pixels leaves them unrelated. The
+//! coherence is `Σ zᵢ·zⱼ / √12` over the window's 12 pairs of side-by-side bins, each `z`
+//! clipped to ±[`COHERENCE_CLIP`] so that an outlying bin (a cluster of flying pixels) weighs
+//! in it as any 3-spread bin, not by its size (noise alone: mean 0, spread about 1). It must
+//! exceed [`MIN_COHERENCE`]. Each connected group of flagged bins, grown by a knot, gets one
+//! patch.
 
 use super::robust::{Accumulator, Bins};
 use super::spline::{self, Axis, HeightField, Sample};
@@ -38,6 +44,13 @@ const MIN_BIN_WEIGHT: f64 = 4.0;
 const WINDOW: usize = 3;
 /// The bins' spread `s` is at least this share of the samples' robust scale.
 const MIN_SPREAD_SHARE: f64 = 0.1;
+/// Each bin's standardised residual is clipped to ± this for the coherence (a bin 5 spreads
+/// out weighs as a 3-spread one).
+pub(super) const COHERENCE_CLIP: f64 = 3.0;
+/// Least coherence of a flagged window (measured on the accuracy bench's and the
+/// population's drawn bodies: README, "Detail only where the residuals cohere"): the windows
+/// of sub-knot bumps read 3–15, those noise sent past the χ² threshold −10 to +2.
+pub(super) const MIN_COHERENCE: f64 = 3.0;
 
 /// The detail patches for `field`, the last fit of the weighted samples `local`/`weight`
 /// (binned into `bins` as `samples`: cell means `(a, b, h, W)`), robust scale `scale_m`:
@@ -105,6 +118,7 @@ fn flag(
     let (_, median, _) = mags.select_nth_unstable_by(mid, f64::total_cmp);
     let spread = (1.4826 * *median).max(MIN_SPREAD_SHARE * scale_m);
     let z2: Vec<f64> = zb.iter().map(|v| (v / spread) * (v / spread)).collect();
+    let clipped = |k: usize| (zb[k] / spread).clamp(-COHERENCE_CLIP, COHERENCE_CLIP);
     for i in 0..=n0 - WINDOW {
         for j in 0..=n1 - WINDOW {
             // A window with an untested bin is not tested (NaN fails the comparison).
@@ -112,7 +126,7 @@ fn flag(
                 .flat_map(|di| (0..WINDOW).map(move |dj| (i + di) * n1 + j + dj))
                 .map(|k| z2[k])
                 .sum();
-            if q > threshold {
+            if q > threshold && coherence(&clipped, i * n1 + j, n1) > MIN_COHERENCE {
                 for di in 0..WINDOW {
                     for dj in 0..WINDOW {
                         flagged[(i + di) * n1 + j + dj] = true;
@@ -122,6 +136,29 @@ fn flag(
         }
     }
     flagged
+}
+
+/// The coherence of the window whose first bin is `corner` (rows of `n1` bins) of clipped
+/// residuals `z`: the sum of `z(k)·z(k′)` over its 12 pairs of side-by-side bins (along a row
+/// and along a column), over the square root of their number: about a unit normal where the
+/// residuals are independent.
+fn coherence(z: &impl Fn(usize) -> f64, corner: usize, n1: usize) -> f64 {
+    let mut sum = 0.0;
+    let mut pairs = 0usize;
+    for di in 0..WINDOW {
+        for dj in 0..WINDOW {
+            let k = corner + di * n1 + dj;
+            if dj + 1 < WINDOW {
+                sum += z(k) * z(k + 1);
+                pairs += 1;
+            }
+            if di + 1 < WINDOW {
+                sum += z(k) * z(k + n1);
+                pairs += 1;
+            }
+        }
+    }
+    sum / (pairs as f64).sqrt()
 }
 
 /// Bounding boxes `[lo, hi]` (plane metres) of the 8-connected groups of flagged bins.
@@ -339,6 +376,60 @@ mod tests {
         let before = errors(&k, &sum, &bumpy, 0.006, &off());
         let after = errors(&k, &sum, &bumpy, 0.006, &SurfaceConfig::default());
         assert!(after.1 < 0.8 * before.1, "{before:?} → {after:?}");
+    }
+
+    /// Which bins `flag` marks on a zero field over a 6 cm square (5 mm bins, threshold 40)
+    /// whose bins' standardised residuals are unit normals of `seed` plus `extra(i, j)`.
+    fn flagged_with(seed: u64, extra: impl Fn(usize, usize) -> f64) -> Vec<bool> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut normal = move || {
+            let (u1, u2): (f64, f64) = (1.0 - rng.random::<f64>(), rng.random::<f64>());
+            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        };
+        let ax = Axis::covering(0.0, 0.06, 0.01);
+        let field = spline::fit(ax, ax, &grid(0.06, |_, _| 0.0), 0.05).unwrap();
+        let bins = Bins::new(ax, ax, 0.005);
+        let [n0, n1] = bins.shape();
+        // Weight 9 and a mean of z·σ/3: r̄·√W = z·σ, σ = 0.3 mm (8 frames' bins).
+        let sigma = 3e-4;
+        let samples: Vec<Sample> = (0..n0)
+            .flat_map(|i| (0..n1).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                let (a, b) = bins.corner(i, j);
+                let z = normal() + extra(i, j);
+                [a + 0.0025, b + 0.0025, z * sigma / 3.0, 9.0]
+            })
+            .collect();
+        flag(&field, &bins, &samples, sigma, 40.0)
+    }
+
+    #[test]
+    fn detail_is_set_off_by_coherent_residuals_not_by_outlying_ones() {
+        let mut counts = [0usize; 3];
+        for seed in 0..40 {
+            assert!(
+                !flagged_with(seed, |_, _| 0.0).iter().any(|&f| f),
+                "noise, seed {seed}"
+            );
+            let cases: [&dyn Fn(usize, usize) -> f64; 3] = [
+                // A 2 × 2 block of bins 4.5 spreads up (a bump narrower than a knot).
+                &|i, j| 4.5 * ((6..8).contains(&i) && (6..8).contains(&j)) as u8 as f64,
+                // One bin 7 spreads out (a cluster of flying pixels): its windows' sums of
+                // squares are at least 49, beyond the threshold of the χ² alone.
+                &|i, j| 7.0 * ((i, j) == (6, 6)) as u8 as f64,
+                // Two side by side, 5 up and 5 down (a depth step's ringing): at least 50.
+                &|i, j| {
+                    5.0 * ((i, j) == (6, 6)) as u8 as f64 - 5.0 * ((i, j) == (6, 7)) as u8 as f64
+                },
+            ];
+            for (count, extra) in counts.iter_mut().zip(cases) {
+                *count += flagged_with(seed, extra).iter().any(|&f| f) as usize;
+            }
+        }
+        // The χ² alone sets the outlying two off on 37 and 36 of the 40 seeds.
+        assert_eq!(counts[0], 40, "{counts:?}");
+        assert!(counts[1] <= 10 && counts[2] <= 4, "{counts:?}");
     }
 
     /// Samples `(a, b, h, 1)` of `h` on a 1 mm grid over `[0, side]²`.

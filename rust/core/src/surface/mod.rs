@@ -162,7 +162,8 @@ pub struct SurfaceConfig {
     /// Finer detail where the fit cannot hold the data ([`detail`]): a patch on knots half
     /// as far apart is added where a 3 × 3 window of bins' standardised mean residuals has a
     /// sum of squares beyond this (noise alone: a χ² with 9 degrees of freedom, beyond 40 in
-    /// one window of 130,000); 0 turns it off. Averaged frames only (a residual scale below
+    /// one window of 130,000) and neighbouring bins' residuals share their sign (the
+    /// window's coherence, [`detail`]); 0 turns it off. Averaged frames only (a residual scale below
     /// [`LOCAL_PENALTY_MAX_SCALE_M`], above [`PENALTY_MIN_SCALE_M`], not a rounding staircase),
     /// as the local penalty.
     pub detail_threshold: f64,
