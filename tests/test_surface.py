@@ -212,7 +212,9 @@ def test_a_fold_the_pad_cannot_follow_is_refused_and_where(tmp_path, capsys):
     plan = plan_stroke(fold, K, start, end, min_bend_radius_m=0.0)
     turn = np.degrees(np.arccos(np.clip(np.sum(plan.normals[10:] * plan.normals[:-10], 1), -1, 1)))
     assert turn.max() > 19.1
-    plan_stroke(fold, K, start, end, min_bend_radius_m=0.9 / np.radians(turn.max()) * 0.01)
+    # a limit looser than any turn the fold makes (its sides slope ±50°: 100° in all, a
+    # 5.7 mm bend over 10 mm; the pixels' own planes read 57° there, the fit's normals less)
+    plan_stroke(fold, K, start, end, min_bend_radius_m=0.005)
     # the same depth spread over 3 cm is an ordinary hollow of a back
     plan_stroke(_groove(0.008, 0.03), K, start, end)
     for bad in (-0.01, math.nan, 2.0):
@@ -229,6 +231,29 @@ def test_a_fold_the_pad_cannot_follow_is_refused_and_where(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "bends too tightly" in err and len(err.splitlines()) == 1
     assert main([*argv, "--min-bend-mm", "0"]) == 0
+
+
+def test_a_skin_fold_is_refused_on_one_frame_as_on_eight():
+    """A heavy, short young woman seated (an extreme ANNY phenotype) has a skin fold across
+    the path 5 cm beside her spine. Eight averaged frames and the exact depth were refused;
+    one frame was planned, 13° off the skin at the fold (its stiff fit smoothed the fold
+    under the limit). The pixels' own normals refuse it now, at the same place."""
+    from backstroke.bodies import load_body, place_body
+    from backstroke.bodies.render import BodyRenderer
+    from backstroke.sim.depth_camera import D435_NOISE
+    from backstroke.still import plan_depth
+
+    spec = "anny:gender=0,age=0.667,muscle=0,weight=1,height=0,proportions=0,posture=seated"
+    body = load_body(spec)
+    pl = place_body(body, offset_m=0.05, length_m=0.2, camera_distance_m=0.55)
+    with BodyRenderer(pl.body_world(), pl.intrinsics) as r:
+        frames = [r.frame(pl.T_world_camera, i, D435_NOISE).depth for i in range(8)]
+    where = []
+    for depth in (frames[0], plan_depth(frames, pl.intrinsics).depth):
+        with pytest.raises(FitError, match="bends too tightly") as e:
+            plan_stroke(depth, pl.intrinsics, pl.start_px, pl.end_px)
+        where.append(float(str(e.value).split("pad ")[1].split(" m")[0]))
+    assert abs(where[0] - where[1]) < 0.01, where
 
 
 @pytest.mark.parametrize(

@@ -57,17 +57,20 @@ DEFAULT_LOCAL_PENALTY = True
 #: residuals whose sum of squares exceeds this, the surface adds a patch on knots half as far
 #: apart, fitted to the residuals there: a bump narrower than a knot span (a thin back's
 #: spinous processes) that no noise explains. Noise alone makes the sum a χ² with 9 degrees
-#: of freedom (beyond 40 in one window of 130,000). On averaged frames only (residual scale
+#: of freedom (beyond 40 in one window of 130,000); the window's residuals must also cohere
+#: (neighbouring bins of one sign: README, "Detail only where the residuals cohere"), which the
+#: tails of noise seldom do. On averaged frames only (residual scale
 #: 0.1–0.75 mm, as the local penalty, and not a frame rounded to its depth unit with less
 #: noise than a third of the unit, whose residuals are the rounding's steps); 0 turns it off
 #: (README, "Detail where the knots cannot follow"); the core's
 #: ``SurfaceConfig::detail_threshold``.
 DEFAULT_DETAIL_THRESHOLD = 40.0
 #: The tightest bend of the back along the path the pad follows (m): a surface plan whose
-#: tool normal turns faster than a bend of this radius (19° within 10 mm of path) is refused
-#: with a FitError naming where — a fold or crease of the skin. The sharpest bend on the
-#: shipped and drawn ANNY backs turns about 9° per cm, a heavy body's skin fold 27° and more
-#: (README, "Folds"). 0 accepts any bend.
+#: tool normal — or the normal of the depth pixels within 1 cm of its waypoints, which a noisy
+#: frame's stiff fit cannot smooth — turns faster than a bend of this radius (19° within
+#: 10 mm of path) is refused with a FitError naming where — a fold or crease of the skin. The
+#: sharpest bend on the shipped and drawn ANNY backs turns about 9° per cm, a heavy body's
+#: skin fold 27° and more (README, "Folds"). 0 accepts any bend.
 DEFAULT_MIN_BEND_RADIUS_M = 0.03
 #: How far across the path, on both sides, the back must hold inlier depth (m): nearer the
 #: body's edge (the flank seen at grazing incidence, the wall beyond) the pad overhangs it and

@@ -17,6 +17,8 @@ use crate::camera::{DepthView, Intrinsics};
 use crate::error::{Error, Result};
 use crate::profile::{PointFilter, Segment};
 use crate::stroke::{check_step_and_press, tool_pose, StrokeFrame};
+use crate::surface::fold::check_pixel_bend;
+pub use crate::surface::fold::{check_bend, BEND_WINDOW_M};
 use crate::surface::{Caster, DiscRule, Surface, SurfaceConfig};
 
 /// Everything that shapes a surface plan.
@@ -31,14 +33,12 @@ pub struct SurfacePlanConfig {
     /// How far the tool is placed inside the surface along the inward normal (metres).
     pub press_depth_m: f64,
     /// The tightest bend of the back along the path the pad is asked to follow (metres): a
-    /// path whose tool normal turns by more than `BEND_WINDOW_M / min_bend_radius_m` radians
-    /// within [`BEND_WINDOW_M`] of arc length is refused ([`Error::TightBend`]); 0 accepts
-    /// any bend.
+    /// path whose tool normal, or the normal of the depth pixels around it
+    /// ([`crate::surface::fold`]), turns by more than `BEND_WINDOW_M / min_bend_radius_m`
+    /// radians within [`BEND_WINDOW_M`] of arc length is refused ([`Error::TightBend`]); 0
+    /// accepts any bend.
     pub min_bend_radius_m: f64,
 }
-
-/// The length of path over which the tool normal's turn is measured (metres).
-pub const BEND_WINDOW_M: f64 = 0.01;
 
 impl Default for SurfacePlanConfig {
     /// 1 mm steps, the normal averaged over a 5 mm radius (see the README: averaging over the
@@ -85,43 +85,6 @@ impl SurfacePlanConfig {
     }
 }
 
-/// Refuses a path whose unit `normals` (at arc lengths `arc_m`) turn faster than a bend of
-/// radius `min_radius_m` (0: never): the largest angle between the normals at the ends of
-/// any stretch of at least [`BEND_WINDOW_M`] (the shortest such stretch from each waypoint),
-/// per metre of that stretch.
-pub fn check_bend(arc_m: &[f64], normals: &[Vector3<f64>], min_radius_m: f64) -> Result<()> {
-    if min_radius_m <= 0.0 {
-        return Ok(());
-    }
-    let mut worst: Option<(f64, f64, f64)> = None; // (rate rad/m, arc_m, window_m)
-    let mut j = 0;
-    for i in 0..arc_m.len() {
-        j = j.max(i + 1);
-        while j < arc_m.len() && arc_m[j] - arc_m[i] < BEND_WINDOW_M - 1e-12 {
-            j += 1;
-        }
-        if j >= arc_m.len() {
-            break;
-        }
-        let window = arc_m[j] - arc_m[i];
-        let turn = normals[i].angle(&normals[j]);
-        let rate = turn / window;
-        if worst.is_none_or(|(r, _, _)| rate > r) {
-            worst = Some((rate, arc_m[i], window));
-        }
-    }
-    match worst {
-        Some((rate, at, window)) if rate * min_radius_m > 1.0 => Err(Error::TightBend {
-            arc_m: at,
-            turn_deg: (rate * window).to_degrees(),
-            window_mm: window * 1000.0,
-            radius_cm: 100.0 / rate,
-            min_radius_cm: min_radius_m * 100.0,
-        }),
-        _ => Ok(()),
-    }
-}
-
 /// A stroke planned on the surface, camera frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurfacePlan {
@@ -162,7 +125,19 @@ pub fn plan_surface_stroke(
     let config = config.validated()?;
     depth.validate()?;
     let surface = Surface::fit(depth, intrinsics, pixels, &config.surface, keep)?;
-    plan_on_surface(surface, intrinsics, pixels, &config)
+    let plan = plan_on_surface(surface, intrinsics, pixels, &config)?;
+    // The fit's own normals passed the fold check; the pixels' must too (a noisy frame's stiff
+    // fit can smooth a fold under the limit: `surface/fold.rs`).
+    check_pixel_bend(
+        depth,
+        intrinsics,
+        &config.surface.depth_range,
+        keep,
+        &plan.arc_m,
+        &plan.waypoints_camera,
+        config.min_bend_radius_m,
+    )?;
+    Ok(plan)
 }
 
 /// The rest of [`plan_surface_stroke`] once the surface exists.

@@ -46,11 +46,11 @@ const WINDOW: usize = 3;
 const MIN_SPREAD_SHARE: f64 = 0.1;
 /// Each bin's standardised residual is clipped to ± this for the coherence (a bin 5 spreads
 /// out weighs as a 3-spread one).
-pub(super) const COHERENCE_CLIP: f64 = 3.0;
+pub const COHERENCE_CLIP: f64 = 3.0;
 /// Least coherence of a flagged window (measured on the accuracy bench's and the
 /// population's drawn bodies: README, "Detail only where the residuals cohere"): the windows
 /// of sub-knot bumps read 3–15, those noise sent past the χ² threshold −10 to +2.
-pub(super) const MIN_COHERENCE: f64 = 3.0;
+pub const MIN_COHERENCE: f64 = 3.0;
 
 /// The detail patches for `field`, the last fit of the weighted samples `local`/`weight`
 /// (binned into `bins` as `samples`: cell means `(a, b, h, W)`), robust scale `scale_m`:

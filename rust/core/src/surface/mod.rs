@@ -27,6 +27,7 @@ mod band;
 mod cast;
 pub mod curve;
 pub mod detail;
+pub mod fold;
 mod footprint;
 pub mod penalty;
 mod robust;
