@@ -65,15 +65,16 @@ pub fn check_bend(arc_m: &[f64], normals: &[Vector3<f64>], min_radius_m: f64) ->
 }
 
 /// The outward unit normal (towards the camera) of the plane through the valid pixels of
-/// `depth` within [`PIXEL_RADIUS_M`] of `centre` (camera frame) that `keep` accepts; `None`
-/// with fewer than [`MIN_PIXELS`] of them.
+/// `depth` within [`PIXEL_RADIUS_M`] of `centre` (camera frame) that `keep` accepts, and its
+/// standard error (radians: `√(λ₀ / (n·λ₁))`, the spread off the plane over the pixels'
+/// count times the narrower spread in it); `None` with fewer than [`MIN_PIXELS`] of them.
 pub fn pixel_normal(
     depth: &DepthView<'_>,
     intrinsics: &Intrinsics,
     range: &DepthRange,
     keep: Option<PointFilter<'_>>,
     centre: &Vector3<f64>,
-) -> Option<Vector3<f64>> {
+) -> Option<(Vector3<f64>, f64)> {
     if centre.z.is_nan() || centre.z <= 0.0 {
         return None;
     }
@@ -148,13 +149,28 @@ pub fn pixel_normal(
     let eig = SymmetricEigen::new(cov);
     let k = eig.eigenvalues.imin();
     let n: Vector3<f64> = eig.eigenvectors.column(k).into_owned();
+    let mut spreads = eig.eigenvalues;
+    spreads.as_mut_slice().sort_by(f64::total_cmp);
+    let sigma = (spreads[0].max(0.0) / (count as f64 * spreads[1])).sqrt();
     // Outward: towards the camera, which looks along +z from the origin.
-    Some(if n.dot(centre) > 0.0 { -n } else { n })
+    Some((if n.dot(centre) > 0.0 { -n } else { n }, sigma))
 }
 
-/// [`check_bend`] on the pixels' own normals ([`pixel_normal`]) at stations every
+/// How many standard errors of the two normals a turn must exceed the limit by before it is
+/// a fold.
+pub const FOLD_SIGMAS: f64 = 1.0;
+/// A station whose normal's standard error exceeds this (radians: 2°) is not judged: its
+/// pixels' spread off the plane is too near their spread in it to tell the plane (a frame
+/// four times as noisy as a D435's, whose noise fills the 1 cm sphere); the fit's own check
+/// stands there. One D435 frame at 0.55 m: about 0.8°.
+pub const MAX_NORMAL_ERROR_RAD: f64 = 0.035;
+
+/// [`check_bend`]'s rule on the pixels' own normals ([`pixel_normal`]) at stations every
 /// [`PIXEL_STATION_M`] of the waypoints `points` (camera frame, at arc lengths `arc_m`), the
-/// last waypoint included; stations without enough pixels are skipped.
+/// last waypoint included (stations without enough pixels, or whose normal's standard error
+/// exceeds [`MAX_NORMAL_ERROR_RAD`], are skipped): a stretch's turn,
+/// less [`FOLD_SIGMAS`] times its two normals' combined standard error, must not exceed the
+/// limit.
 pub fn check_pixel_bend(
     depth: &DepthView<'_>,
     intrinsics: &Intrinsics,
@@ -167,20 +183,47 @@ pub fn check_pixel_bend(
     if min_radius_m <= 0.0 || points.is_empty() {
         return Ok(());
     }
-    let mut arcs = Vec::new();
-    let mut normals = Vec::new();
+    let mut stations: Vec<(f64, Vector3<f64>, f64)> = Vec::new();
     let mut next = 0.0;
     for (i, (&s, p)) in arc_m.iter().zip(points).enumerate() {
         if s + 1e-9 < next && i + 1 < points.len() {
             continue;
         }
         next = s + PIXEL_STATION_M;
-        if let Some(n) = pixel_normal(depth, intrinsics, range, keep, p) {
-            arcs.push(s);
-            normals.push(n);
+        match pixel_normal(depth, intrinsics, range, keep, p) {
+            Some((n, sigma)) if sigma <= MAX_NORMAL_ERROR_RAD => stations.push((s, n, sigma)),
+            _ => {}
         }
     }
-    check_bend(&arcs, &normals, min_radius_m)
+    // (excess rate rad/m, arc_m, window_m, turn rad)
+    let mut worst: Option<(f64, f64, f64, f64)> = None;
+    let mut j = 0;
+    for i in 0..stations.len() {
+        j = j.max(i + 1);
+        while j < stations.len() && stations[j].0 - stations[i].0 < BEND_WINDOW_M - 1e-12 {
+            j += 1;
+        }
+        if j >= stations.len() {
+            break;
+        }
+        let ((a, n, si), (b, m, sj)) = (stations[i], stations[j]);
+        let window = b - a;
+        let turn = n.angle(&m);
+        let excess = (turn - FOLD_SIGMAS * (si * si + sj * sj).sqrt()) / window;
+        if worst.is_none_or(|(r, ..)| excess > r) {
+            worst = Some((excess, a, window, turn));
+        }
+    }
+    match worst {
+        Some((excess, at, window, turn)) if excess * min_radius_m > 1.0 => Err(Error::TightBend {
+            arc_m: at,
+            turn_deg: turn.to_degrees(),
+            window_mm: window * 1000.0,
+            radius_cm: 100.0 * window / turn,
+            min_radius_cm: min_radius_m * 100.0,
+        }),
+        _ => Ok(()),
+    }
 }
 
 #[cfg(test)]
@@ -247,7 +290,8 @@ mod tests {
         let view = DepthView::Metres(depth.view());
         let range = DepthRange::default();
         let p = Vector3::new(0.0, 0.0, 0.55);
-        let n = pixel_normal(&view, &k, &range, None, &p).unwrap();
+        let (n, sigma) = pixel_normal(&view, &k, &range, None, &p).unwrap();
+        assert!(sigma < 1e-4, "{sigma}");
         let want = Vector3::new(0.0, tilt.tan(), -1.0).normalize();
         assert!(n.angle(&want) < 1e-3, "{n:?}");
         let none = |_: &[f64; 3]| false;
@@ -256,7 +300,14 @@ mod tests {
         assert!(pixel_normal(&view, &k, &range, None, &Vector3::new(0.5, 0.0, 0.55)).is_none());
         // A noisy frame's normal stays within a degree or two.
         let noisy = render(&k, &plane, SIGMA_1, 3);
-        let n = pixel_normal(&DepthView::Metres(noisy.view()), &k, &range, None, &p).unwrap();
+        let (n, sigma) =
+            pixel_normal(&DepthView::Metres(noisy.view()), &k, &range, None, &p).unwrap();
         assert!(n.angle(&want).to_degrees() < 2.0);
+        // Its standard error is about the spread of such normals: under a degree here.
+        assert!(
+            (0.1..1.0).contains(&sigma.to_degrees()),
+            "{}",
+            sigma.to_degrees()
+        );
     }
 }
