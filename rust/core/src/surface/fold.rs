@@ -35,7 +35,27 @@ pub fn check_bend(arc_m: &[f64], normals: &[Vector3<f64>], min_radius_m: f64) ->
     if min_radius_m <= 0.0 {
         return Ok(());
     }
-    let mut worst: Option<(f64, f64, f64)> = None; // (rate rad/m, arc_m, window_m)
+    let worst = worst_stretch(arc_m, |i, j, window| normals[i].angle(&normals[j]) / window);
+    match worst {
+        Some((rate, i, _, window)) if rate * min_radius_m > 1.0 => Err(Error::TightBend {
+            arc_m: arc_m[i],
+            turn_deg: (rate * window).to_degrees(),
+            window_mm: window * 1000.0,
+            radius_cm: 100.0 / rate,
+            min_radius_cm: min_radius_m * 100.0,
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// The stretch of stations (at arc lengths `arc_m`) with the highest `score(i, j, window_m)`
+/// among each station's shortest stretch of at least [`BEND_WINDOW_M`]: `(score, i, j,
+/// window_m)`, the first of equal scores; `None` when no stretch is that long.
+fn worst_stretch(
+    arc_m: &[f64],
+    mut score: impl FnMut(usize, usize, f64) -> f64,
+) -> Option<(f64, usize, usize, f64)> {
+    let mut worst: Option<(f64, usize, usize, f64)> = None;
     let mut j = 0;
     for i in 0..arc_m.len() {
         j = j.max(i + 1);
@@ -46,22 +66,12 @@ pub fn check_bend(arc_m: &[f64], normals: &[Vector3<f64>], min_radius_m: f64) ->
             break;
         }
         let window = arc_m[j] - arc_m[i];
-        let turn = normals[i].angle(&normals[j]);
-        let rate = turn / window;
-        if worst.is_none_or(|(r, _, _)| rate > r) {
-            worst = Some((rate, arc_m[i], window));
+        let value = score(i, j, window);
+        if worst.is_none_or(|(w, ..)| value > w) {
+            worst = Some((value, i, j, window));
         }
     }
-    match worst {
-        Some((rate, at, window)) if rate * min_radius_m > 1.0 => Err(Error::TightBend {
-            arc_m: at,
-            turn_deg: (rate * window).to_degrees(),
-            window_mm: window * 1000.0,
-            radius_cm: 100.0 / rate,
-            min_radius_cm: min_radius_m * 100.0,
-        }),
-        _ => Ok(()),
-    }
+    worst
 }
 
 /// The outward unit normal (towards the camera) of the plane through the valid pixels of
@@ -183,7 +193,8 @@ pub fn check_pixel_bend(
     if min_radius_m <= 0.0 || points.is_empty() {
         return Ok(());
     }
-    let mut stations: Vec<(f64, Vector3<f64>, f64)> = Vec::new();
+    // Each judged station's arc length, normal and the normal's standard error.
+    let (mut arcs, mut normals) = (Vec::new(), Vec::new());
     let mut next = 0.0;
     for (i, (&s, p)) in arc_m.iter().zip(points).enumerate() {
         if s + 1e-9 < next && i + 1 < points.len() {
@@ -191,35 +202,25 @@ pub fn check_pixel_bend(
         }
         next = s + PIXEL_STATION_M;
         match pixel_normal(depth, intrinsics, range, keep, p) {
-            Some((n, sigma)) if sigma <= MAX_NORMAL_ERROR_RAD => stations.push((s, n, sigma)),
+            Some((n, sigma)) if sigma <= MAX_NORMAL_ERROR_RAD => {
+                arcs.push(s);
+                normals.push((n, sigma));
+            }
             _ => {}
         }
     }
-    // (excess rate rad/m, arc_m, window_m, turn rad)
-    let mut worst: Option<(f64, f64, f64, f64)> = None;
-    let mut j = 0;
-    for i in 0..stations.len() {
-        j = j.max(i + 1);
-        while j < stations.len() && stations[j].0 - stations[i].0 < BEND_WINDOW_M - 1e-12 {
-            j += 1;
-        }
-        if j >= stations.len() {
-            break;
-        }
-        let ((a, n, si), (b, m, sj)) = (stations[i], stations[j]);
-        let window = b - a;
-        let turn = n.angle(&m);
-        let excess = (turn - FOLD_SIGMAS * (si * si + sj * sj).sqrt()) / window;
-        if worst.is_none_or(|(r, ..)| excess > r) {
-            worst = Some((excess, a, window, turn));
-        }
-    }
+    let turn = |i: usize, j: usize| normals[i].0.angle(&normals[j].0);
+    // The turn beyond its noise, per metre.
+    let worst = worst_stretch(&arcs, |i, j, window| {
+        let (si, sj) = (normals[i].1, normals[j].1);
+        (turn(i, j) - FOLD_SIGMAS * (si * si + sj * sj).sqrt()) / window
+    });
     match worst {
-        Some((excess, at, window, turn)) if excess * min_radius_m > 1.0 => Err(Error::TightBend {
-            arc_m: at,
-            turn_deg: turn.to_degrees(),
+        Some((excess, i, j, window)) if excess * min_radius_m > 1.0 => Err(Error::TightBend {
+            arc_m: arcs[i],
+            turn_deg: turn(i, j).to_degrees(),
             window_mm: window * 1000.0,
-            radius_cm: 100.0 * window / turn,
+            radius_cm: 100.0 * window / turn(i, j),
             min_radius_cm: min_radius_m * 100.0,
         }),
         _ => Ok(()),
