@@ -117,8 +117,10 @@ fn flag(
     let mid = mags.len() / 2;
     let (_, median, _) = mags.select_nth_unstable_by(mid, f64::total_cmp);
     let spread = (1.4826 * *median).max(MIN_SPREAD_SHARE * scale_m);
-    let z2: Vec<f64> = zb.iter().map(|v| (v / spread) * (v / spread)).collect();
-    let clipped = |k: usize| (zb[k] / spread).clamp(-COHERENCE_CLIP, COHERENCE_CLIP);
+    // Standardised once: squared for the χ², clipped for the coherence.
+    let zs: Vec<f64> = zb.iter().map(|v| v / spread).collect();
+    let z2: Vec<f64> = zs.iter().map(|z| z * z).collect();
+    let clipped = |k: usize| zs[k].clamp(-COHERENCE_CLIP, COHERENCE_CLIP);
     for i in 0..=n0 - WINDOW {
         for j in 0..=n1 - WINDOW {
             // A window with an untested bin is not tested (NaN fails the comparison).
