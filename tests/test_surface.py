@@ -256,6 +256,30 @@ def test_a_skin_fold_is_refused_on_one_frame_as_on_eight():
     assert abs(where[0] - where[1]) < 0.01, where
 
 
+def test_a_skin_fold_beside_the_path_is_refused_where_the_pad_would_rest_across_it():
+    """The same phenotype slouched, stroked across her upper back: a fold of skin runs
+    beside the path, parallel to it, so the normals along the path hardly turn (neither bend
+    check saw it), but across the path the skin folds, and a centimetre to either side it lies
+    11–15° off the tool (the plan was 11° off the mesh's normal at the fold, 1.8° mean).
+    Refused on 8 frames and on exact depth, naming the fold; with the fold checks off it is
+    planned."""
+    from backstroke.bodies import load_body, place_body
+    from backstroke.bodies.render import BodyRenderer
+    from backstroke.sim.depth_camera import D435_NOISE
+    from backstroke.still import plan_depth
+
+    spec = "anny:gender=0,age=0.667,muscle=0,weight=1,height=0,proportions=0,posture=slouched"
+    pl = place_body(load_body(spec), length_m=0.24, direction="across", camera_distance_m=0.55)
+    with BodyRenderer(pl.body_world(), pl.intrinsics) as r:
+        frames = [r.frame(pl.T_world_camera, i, D435_NOISE).depth for i in range(8)]
+        exact = r.render_true_m(pl.T_world_camera)
+    for depth in (plan_depth(frames, pl.intrinsics).depth, exact):
+        with pytest.raises(FitError, match=r"the skin beside the path folds 0\.\d+ m") as e:
+            plan_stroke(depth, pl.intrinsics, pl.start_px, pl.end_px)
+        assert "the pad would rest across" in str(e.value) and len(str(e.value).splitlines()) == 1
+        plan_stroke(depth, pl.intrinsics, pl.start_px, pl.end_px, min_bend_radius_m=0.0)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

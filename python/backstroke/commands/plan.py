@@ -103,7 +103,8 @@ def add_parser(sub: Any) -> None:
         default=DEFAULT_MIN_BEND_RADIUS_M * 1000.0,
         help="surface: refuse a path along which the back bends more tightly than this radius "
         f"(mm; a fold of the skin the pad cannot follow), default "
-        f"{DEFAULT_MIN_BEND_RADIUS_M * 1000:.0f}; 0 accepts any bend",
+        f"{DEFAULT_MIN_BEND_RADIUS_M * 1000:.0f}; 0 accepts any bend (and turns off the check "
+        "of the skin beside the path: a fold parallel to it)",
     )
     p.add_argument(
         "--edge-mm",

@@ -169,6 +169,23 @@ pub enum Error {
         /// The tightest bend accepted (centimetres).
         min_radius_cm: f64,
     },
+    /// The skin beside the path lies at another angle than the tool would be held (a fold or
+    /// crease beside the path, parallel to it, that the pad would rest across).
+    #[error("the skin beside the path folds {arc_m:.3} m along it: its normal turns {turn_deg:.1}° within {window_mm:.0} mm across the path, and the skin {offset_mm:.0} mm to either side lies {tilt_deg:.1}° off the tool's normal (at most {max_tilt_deg:.0}°) — a fold or crease of the skin the pad would rest across; refusing this path")]
+    CreaseBeside {
+        /// Where along the path (metres on the back).
+        arc_m: f64,
+        /// How far the skin's normal turns across the path there (degrees).
+        turn_deg: f64,
+        /// Over what width across the path (millimetres).
+        window_mm: f64,
+        /// The angle between the tool's normal and the skin's mean plane there (degrees).
+        tilt_deg: f64,
+        /// How far to either side of the path the skin's planes were taken (millimetres).
+        offset_mm: f64,
+        /// The largest angle accepted (degrees).
+        max_tilt_deg: f64,
+    },
     /// Start and end pixels are (nearly) the same.
     #[error(
         "start and end pixels are {length_px:.2} px apart; a stroke needs at least {min_px} px"
@@ -447,6 +464,7 @@ impl Error {
             | Error::DegenerateFit { .. }
             | Error::OffSurface { .. }
             | Error::TightBend { .. }
+            | Error::CreaseBeside { .. }
             | Error::NearEdge { .. }
             | Error::ArmInView { .. }
             | Error::TooNoisy { .. }

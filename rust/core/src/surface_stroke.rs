@@ -35,8 +35,10 @@ pub struct SurfacePlanConfig {
     /// The tightest bend of the back along the path the pad is asked to follow (metres): a
     /// path whose tool normal, or the normal of the depth pixels around it
     /// ([`crate::surface::fold`]), turns by more than `BEND_WINDOW_M / min_bend_radius_m`
-    /// radians within [`BEND_WINDOW_M`] of arc length is refused ([`Error::TightBend`]); 0
-    /// accepts any bend.
+    /// radians within [`BEND_WINDOW_M`] of arc length is refused ([`Error::TightBend`]), and
+    /// so is one beside which the skin's planes lie too far off the tool's normal
+    /// ([`Error::CreaseBeside`], a fold parallel to the path); 0 accepts any bend and turns
+    /// both checks off.
     pub min_bend_radius_m: f64,
 }
 
@@ -135,6 +137,7 @@ pub fn plan_surface_stroke(
         keep,
         &plan.arc_m,
         &plan.waypoints_camera,
+        &plan.normals_camera,
         config.min_bend_radius_m,
     )?;
     Ok(plan)

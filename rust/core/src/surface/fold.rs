@@ -1,5 +1,6 @@
 //! Folds: a bend of the back tighter than the pad can follow. Two views of the same limit
-//! (`min_bend_radius_m`, [`crate::surface_stroke::SurfacePlanConfig`]):
+//! (`min_bend_radius_m`, [`crate::surface_stroke::SurfacePlanConfig`]), and a third of the
+//! skin beside the path:
 //!
 //! - [`check_bend`] on the plan's own normals, the fitted surface at the pad's scale;
 //! - [`check_pixel_bend`] on the depth pixels themselves: at stations every
@@ -9,7 +10,13 @@
 //!   limit: on one D435 frame an extreme heavy phenotype's fold, refused on 8 averaged frames
 //!   and on exact depth, was planned with the tool 8–14° off the skin. The pixels' plane keeps
 //!   the fold's turn whatever the noise, and its own noise (about a degree per normal on one
-//!   frame) is far below the limit's 19° per centimetre.
+//!   frame) is far below the limit's 19° per centimetre;
+//! - and, in [`check_pixel_bend`] too, the skin beside the path: every [`REST_STATION_M`] the
+//!   mean of the pixels' planes [`REST_OFFSET_M`] to either side must lie within
+//!   [`MAX_REST_TILT_RAD`] of the plan's normal wherever the skin also folds across the path
+//!   (`crease_beside`). A fold parallel to the path (beside it, not
+//!   under its centre) turns neither normal along the path, yet the pad would rest across it:
+//!   on a slouched heavy phenotype's upper back the plan was 11° off the skin there.
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
@@ -96,6 +103,14 @@ pub fn pixel_normal(
         PIXEL_RADIUS_M * intrinsics.fx / near_z,
         PIXEL_RADIUS_M * intrinsics.fy / near_z,
     );
+    // A window wholly outside the image (or a NaN projection) has no pixels.
+    if !(u + hu >= 0.0
+        && v + hv >= 0.0
+        && u - hu < intrinsics.width as f64
+        && v - hv < intrinsics.height as f64)
+    {
+        return None;
+    }
     let clamp = |x: f64, n: usize| x.clamp(0.0, n as f64 - 1.0) as usize;
     let (c0, c1) = (
         clamp((u - hu).floor(), intrinsics.width),
@@ -105,13 +120,6 @@ pub fn pixel_normal(
         clamp((v - hv).floor(), intrinsics.height),
         clamp((v + hv).ceil(), intrinsics.height),
     );
-    if !(u + hu >= 0.0
-        && v + hv >= 0.0
-        && u - hu < intrinsics.width as f64
-        && v - hv < intrinsics.height as f64)
-    {
-        return None;
-    }
     // Sums of the offsets from the centre and of their products (x, y, z, xx, yy, zz, xy,
     // xz, yz): scalars, one pass.
     let mut count = 0usize;
@@ -175,12 +183,29 @@ pub const FOLD_SIGMAS: f64 = 1.0;
 /// stands there. One D435 frame at 0.55 m: about 0.8°.
 pub const MAX_NORMAL_ERROR_RAD: f64 = 0.035;
 
+/// How far to either side of the path the skin's planes are taken for the pad's rest
+/// (metres: half the pad's 2 cm radius).
+pub const REST_OFFSET_M: f64 = 0.01;
+/// Spacing of the stations where the skin beside the path is judged (metres of arc length).
+pub const REST_STATION_M: f64 = 0.01;
+/// Largest angle (radians: 6°, about the paper's mean θ_error) between the plan's normal and
+/// the mean of the skin's planes [`REST_OFFSET_M`] to either side of the path, beyond that
+/// mean's standard error, where the skin also folds across the path ([`crease_beside`]). On
+/// the 2,532 plans measured (bodies at 0.50–0.70 m, one frame, 8 frames and exact depth) it
+/// read at most 3.6° there; beside the slouched heavy phenotype's skin fold 7.0–15.0° on 8
+/// frames and exact depth (README, "A fold beside the path").
+pub const MAX_REST_TILT_RAD: f64 = 6.0 * std::f64::consts::PI / 180.0;
+
 /// [`check_bend`]'s rule on the pixels' own normals ([`pixel_normal`]) at stations every
 /// [`PIXEL_STATION_M`] of the waypoints `points` (camera frame, at arc lengths `arc_m`), the
 /// last waypoint included (stations without enough pixels, or whose normal's standard error
 /// exceeds [`MAX_NORMAL_ERROR_RAD`], are skipped): a stretch's turn,
 /// less [`FOLD_SIGMAS`] times its two normals' combined standard error, must not exceed the
-/// limit.
+/// limit ([`Error::TightBend`]). And every [`REST_STATION_M`], no fold beside the path
+/// ([`crease_beside`], against the plan's normals `plan_normals`, one per waypoint;
+/// [`Error::CreaseBeside`]): a fold parallel to the path, which neither bend along the path
+/// shows.
+#[allow(clippy::too_many_arguments)]
 pub fn check_pixel_bend(
     depth: &DepthView<'_>,
     intrinsics: &Intrinsics,
@@ -188,25 +213,41 @@ pub fn check_pixel_bend(
     keep: Option<PointFilter<'_>>,
     arc_m: &[f64],
     points: &[Vector3<f64>],
+    plan_normals: &[Vector3<f64>],
     min_radius_m: f64,
 ) -> Result<()> {
     if min_radius_m <= 0.0 || points.is_empty() {
         return Ok(());
     }
-    // Each judged station's arc length, normal and the normal's standard error.
+    let judged = |c: &Vector3<f64>| {
+        pixel_normal(depth, intrinsics, range, keep, c)
+            .filter(|&(_, sigma)| sigma <= MAX_NORMAL_ERROR_RAD)
+    };
+    // Each judged station's arc length, normal and the normal's standard error; and, every
+    // `REST_STATION_M`, the worst tilt of the skin beside the path against the plan's normal.
     let (mut arcs, mut normals) = (Vec::new(), Vec::new());
-    let mut next = 0.0;
+    // The worst fold beside the path: (tilt beyond its noise, arc, tilt, turn), radians.
+    let mut rest: Option<(f64, f64, f64, f64)> = None;
+    let (mut next, mut next_rest) = (0.0, 0.0);
     for (i, (&s, p)) in arc_m.iter().zip(points).enumerate() {
         if s + 1e-9 < next && i + 1 < points.len() {
             continue;
         }
         next = s + PIXEL_STATION_M;
-        match pixel_normal(depth, intrinsics, range, keep, p) {
-            Some((n, sigma)) if sigma <= MAX_NORMAL_ERROR_RAD => {
-                arcs.push(s);
-                normals.push((n, sigma));
+        if let Some(n) = judged(p) {
+            arcs.push(s);
+            normals.push(n);
+        }
+        if s + 1e-9 < next_rest {
+            continue;
+        }
+        next_rest = s + REST_STATION_M;
+        if let Some((excess, tilt, turn)) =
+            crease_beside(&judged, points, plan_normals, i, min_radius_m)
+        {
+            if rest.is_none_or(|(w, ..)| excess > w) {
+                rest = Some((excess, s, tilt, turn));
             }
-            _ => {}
         }
     }
     let turn = |i: usize, j: usize| normals[i].0.angle(&normals[j].0);
@@ -223,8 +264,66 @@ pub fn check_pixel_bend(
             radius_cm: 100.0 * window / turn(i, j),
             min_radius_cm: min_radius_m * 100.0,
         }),
-        _ => Ok(()),
+        _ => match rest {
+            Some((_, arc_m, tilt, turn)) => Err(Error::CreaseBeside {
+                arc_m,
+                turn_deg: turn.to_degrees(),
+                window_mm: BEND_WINDOW_M * 1000.0,
+                tilt_deg: tilt.to_degrees(),
+                offset_mm: REST_OFFSET_M * 1000.0,
+                max_tilt_deg: MAX_REST_TILT_RAD.to_degrees(),
+            }),
+            None => Ok(()),
+        },
     }
+}
+
+/// A fold beside the path at waypoint `i` of `points`: `(tilt beyond its noise, tilt, turn)`
+/// (radians) where both of these hold, else `None`.
+///
+/// - The skin's mean plane beside the path lies more than [`MAX_REST_TILT_RAD`] off the plan's
+///   normal, beyond that mean's standard error: the angle between the plan's outward normal
+///   and the mean of the pixels' plane normals ([`pixel_normal`], each within
+///   [`MAX_NORMAL_ERROR_RAD`]) [`REST_OFFSET_M`] to either side of the path in its tangent
+///   plane — the pad would rest on that skin at another angle than it is held;
+/// - and the skin bends there, across the path, more tightly than a radius of `min_radius_m`:
+///   the planes half a [`BEND_WINDOW_M`] to either side turn by more than the bend limit
+///   beyond their standard error — a fold, not the gentle flank of the spine's groove, whose
+///   shoulders a centimetre away also lie off its normal.
+pub fn crease_beside(
+    judged: &impl Fn(&Vector3<f64>) -> Option<(Vector3<f64>, f64)>,
+    points: &[Vector3<f64>],
+    plan_normals: &[Vector3<f64>],
+    i: usize,
+    min_radius_m: f64,
+) -> Option<(f64, f64, f64)> {
+    let p = &points[i];
+    let (a, b) = (
+        points[i.saturating_sub(1)],
+        points[(i + 1).min(points.len() - 1)],
+    );
+    let side = (b - a).cross(&plan_normals[i]).try_normalize(1e-12)?;
+    let beside = |offset_m: f64| {
+        Some((
+            judged(&(p - offset_m * side))?,
+            judged(&(p + offset_m * side))?,
+        ))
+    };
+    let (l, r) = beside(REST_OFFSET_M)?;
+    let outward = if plan_normals[i].dot(p) < 0.0 {
+        plan_normals[i]
+    } else {
+        -plan_normals[i]
+    };
+    let tilt = outward.angle(&(l.0 + r.0));
+    let excess = tilt - FOLD_SIGMAS * 0.5 * (l.1 * l.1 + r.1 * r.1).sqrt();
+    if excess <= MAX_REST_TILT_RAD {
+        return None;
+    }
+    let (l, r) = beside(0.5 * BEND_WINDOW_M)?;
+    let turn = l.0.angle(&r.0);
+    let bend = (turn - FOLD_SIGMAS * (l.1 * l.1 + r.1 * r.1).sqrt()) / BEND_WINDOW_M;
+    (bend * min_radius_m > 1.0).then_some((excess, tilt, turn))
 }
 
 #[cfg(test)]
@@ -278,6 +377,72 @@ mod tests {
                 let depth = render(&k, &g, sigma, seed);
                 let view = DepthView::Metres(depth.view());
                 plan_surface_stroke(&view, &k, &pixels, &cfg, None).unwrap();
+            }
+        }
+    }
+
+    /// The curved back with a crease running down it at `x = 0`, each side sloping
+    /// `slope_deg`, rounded over ±2 mm: a fold of skin parallel to a vertical path.
+    fn creased(slope_deg: f64) -> impl Fn(f64, f64) -> f64 {
+        move |x, y| {
+            let t = slope_deg.to_radians().tan();
+            smooth(x, y) - t * ((x * x + 0.002f64.powi(2)).sqrt() - 0.002)
+        }
+    }
+
+    #[test]
+    fn a_crease_beside_the_path_is_refused_where_the_pad_would_rest_across_it() {
+        let k = camera();
+        let cfg = SurfacePlanConfig::default();
+        // A crease 4–6 mm beside the path, parallel to it: the normals along the path hardly
+        // turn, but the skin folds across the path and lies 8–19° off the tool a centimetre
+        // to either side. (slope a side, offset, noise, seed)
+        let refused = [
+            (20.0, 0.004, SIGMA_8, 0),
+            (20.0, 0.004, 0.0, 0),
+            (30.0, 0.004, SIGMA_1, 1),
+            (30.0, 0.004, SIGMA_8, 2),
+            (30.0, 0.006, SIGMA_1, 3),
+            (30.0, 0.006, SIGMA_8, 4),
+            (30.0, 0.006, 0.0, 0),
+        ];
+        for (slope, x_m, sigma, seed) in refused {
+            let g = creased(slope);
+            let pixels = path_pixels(&k, &g, x_m);
+            let depth = render(&k, &g, sigma, seed);
+            let view = DepthView::Metres(depth.view());
+            let surface = Surface::fit(&view, &k, &pixels, &cfg.surface, None).unwrap();
+            let fit_only = plan_on_surface(surface, &k, &pixels, &cfg);
+            assert!(fit_only.is_ok(), "the fit's own bend check passes it");
+            match plan_surface_stroke(&view, &k, &pixels, &cfg, None) {
+                Err(
+                    e @ Error::CreaseBeside {
+                        tilt_deg, turn_deg, ..
+                    },
+                ) => {
+                    assert!(tilt_deg > 6.0 && turn_deg > 19.1, "{e}");
+                    assert!(e.to_string().contains("the pad would rest across"), "{e}");
+                    assert_eq!(e.kind(), crate::ErrorKind::Fit);
+                }
+                Err(e) => panic!("{slope}°, {x_m} m, σ {sigma}: {e}"),
+                Ok(_) => panic!("{slope}°, {x_m} m, σ {sigma}: planned beside the crease"),
+            }
+        }
+        // Planned: the path along the crease's bottom (the pad rests on both sides alike),
+        // 2 cm beside it, and a gentler crease (10° a side) 4 mm beside, on one frame, on 8
+        // and on exact depth.
+        for (g, x_m) in [
+            (creased(20.0), 0.0),
+            (creased(20.0), 0.02),
+            (creased(10.0), 0.004),
+        ] {
+            for (seed, sigma) in [(0, SIGMA_1), (1, SIGMA_8), (2, 0.0)] {
+                let pixels = path_pixels(&k, &g, x_m);
+                let depth = render(&k, &g, sigma, seed);
+                let view = DepthView::Metres(depth.view());
+                if let Err(e) = plan_surface_stroke(&view, &k, &pixels, &cfg, None) {
+                    panic!("{x_m} m, σ {sigma}: {e}");
+                }
             }
         }
     }
