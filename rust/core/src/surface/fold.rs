@@ -14,9 +14,9 @@
 //! - and, in [`check_pixel_bend`] too, the skin beside the path: every [`REST_STATION_M`] the
 //!   mean of the pixels' planes [`REST_OFFSET_M`] to either side must lie within
 //!   [`MAX_REST_TILT_RAD`] of the plan's normal wherever the skin also folds across the path
-//!   (`crease_beside`). A fold parallel to the path (beside it, not
-//!   under its centre) turns neither normal along the path, yet the pad would rest across it:
-//!   on a slouched heavy phenotype's upper back the plan was 11° off the skin there.
+//!   ([`crease_beside`]). A fold parallel to the path (beside it, not under its centre) turns
+//!   neither normal along the path, yet the pad would rest across it: on a slouched heavy
+//!   phenotype's upper back the plan was 11° off the skin there.
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
@@ -224,7 +224,7 @@ pub fn check_pixel_bend(
             .filter(|&(_, sigma)| sigma <= MAX_NORMAL_ERROR_RAD)
     };
     // Each judged station's arc length, normal and the normal's standard error; and, every
-    // `REST_STATION_M`, the worst tilt of the skin beside the path against the plan's normal.
+    // `REST_STATION_M`, the worst fold beside the path.
     let (mut arcs, mut normals) = (Vec::new(), Vec::new());
     // The worst fold beside the path: (tilt beyond its noise, arc, tilt, turn), radians.
     let mut rest: Option<(f64, f64, f64, f64)> = None;
@@ -278,8 +278,9 @@ pub fn check_pixel_bend(
     }
 }
 
-/// A fold beside the path at waypoint `i` of `points`: `(tilt beyond its noise, tilt, turn)`
-/// (radians) where both of these hold, else `None`.
+/// A fold beside the path at waypoint `i` of `points` (`plan_normals[i]` the plan's normal
+/// there): `(tilt beyond its noise, tilt, turn)` (radians) where both of these hold, else
+/// `None` (and for an `i` past either slice).
 ///
 /// - The skin's mean plane beside the path lies more than [`MAX_REST_TILT_RAD`] off the plan's
 ///   normal, beyond that mean's standard error: the angle between the plan's outward normal
@@ -297,12 +298,12 @@ pub fn crease_beside(
     i: usize,
     min_radius_m: f64,
 ) -> Option<(f64, f64, f64)> {
-    let p = &points[i];
+    let (p, n) = (points.get(i)?, *plan_normals.get(i)?);
     let (a, b) = (
         points[i.saturating_sub(1)],
         points[(i + 1).min(points.len() - 1)],
     );
-    let side = (b - a).cross(&plan_normals[i]).try_normalize(1e-12)?;
+    let side = (b - a).cross(&n).try_normalize(1e-12)?;
     let beside = |offset_m: f64| {
         Some((
             judged(&(p - offset_m * side))?,
@@ -310,11 +311,7 @@ pub fn crease_beside(
         ))
     };
     let (l, r) = beside(REST_OFFSET_M)?;
-    let outward = if plan_normals[i].dot(p) < 0.0 {
-        plan_normals[i]
-    } else {
-        -plan_normals[i]
-    };
+    let outward = if n.dot(p) < 0.0 { n } else { -n };
     let tilt = outward.angle(&(l.0 + r.0));
     let excess = tilt - FOLD_SIGMAS * 0.5 * (l.1 * l.1 + r.1 * r.1).sqrt();
     if excess <= MAX_REST_TILT_RAD {
