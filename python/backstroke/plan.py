@@ -144,11 +144,11 @@ def plan_stroke(
     averaged over the pad (``pad_radius_m``), y along the path; ``via`` pixels make the path a
     smooth curve through them; a path along which the back bends more tightly than a radius
     of ``min_bend_radius_m`` (a fold of the skin) is refused, as is one beside which the skin
-    a centimetre to either side lies more than 8° off the tool's normal (a fold parallel to
-    the path the pad would rest across; checked while ``min_bend_radius_m`` > 0), and one
-    that runs nearer than ``edge_margin_m`` to the back's edge on either side (the pad would
-    overhang it), and a frame whose fit leaves a residual scale above ``max_noise_m`` (far
-    noisier than a depth camera).
+    folds across the path that tightly and, a centimetre to either side, lies more than 6° off
+    the tool's normal (a fold parallel to the path the pad would rest across; checked while
+    ``min_bend_radius_m`` > 0), and one that runs nearer than ``edge_margin_m`` to the back's
+    edge on either side (the pad would overhang it), and a frame whose fit leaves a residual
+    scale above ``max_noise_m`` (far noisier than a depth camera).
     ``"cubic"`` follows the robust cubic fit of the profile (the paper); ``"linear"`` is the
     straight chord between the same end points at one orientation (``lateral`` and ``band_px``
     apply to these two only; no ``via``). ``lateral``: ``"constant"`` holds the across-stroke
