@@ -248,7 +248,7 @@ impl Lattice {
     /// Whether lattice column `jj` lies in the inner half of the band.
     #[inline]
     pub(super) fn is_near(&self, jj: usize) -> bool {
-        super::lattice_near(jj, self.half)
+        super::coverage::lattice_near(jj, self.half)
     }
 }
 

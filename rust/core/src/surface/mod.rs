@@ -25,26 +25,32 @@
 
 mod band;
 mod cast;
+mod config;
+mod coverage;
 pub mod curve;
 pub mod detail;
 pub mod fold;
 mod footprint;
 pub mod penalty;
+mod plane;
 mod robust;
 pub mod spline;
 #[cfg(test)]
 pub(crate) mod test_backs;
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::Vector3;
 
-use crate::camera::{DepthRange, DepthView, Intrinsics};
-use crate::error::{non_negative, positive, Error, Result};
+use crate::camera::{DepthView, Intrinsics};
+use crate::error::{Error, Result};
 use crate::profile::PointFilter;
 use band::{Lattice, Regions, Sampler, NO_REGION};
 pub(crate) use cast::{Caster, DiscRule};
+pub use config::{SurfaceConfig, DEFAULT_DETAIL_THRESHOLD};
+use coverage::Stations;
 use curve::{validate_path, ImageCurve};
 use detail::DETAIL_PENALTY;
 use footprint::Footprint;
+use plane::PlaneFrame;
 use robust::{Accumulator, Bins, FitBuffers, Robust};
 use spline::{Axis, HeightField};
 
@@ -117,164 +123,6 @@ struct Workspace {
 
 thread_local! {
     static WORKSPACE: std::cell::RefCell<Workspace> = std::cell::RefCell::default();
-}
-
-/// How the surface is fitted.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SurfaceConfig {
-    /// Half-width of the band across the path, on the back (metres).
-    pub band_m: f64,
-    /// Extra length beyond each end of the path, where there is data (metres).
-    pub margin_m: f64,
-    /// Lattice spacing along and across the path (pixels).
-    pub stride_px: f64,
-    /// Knot spacing of the B-spline (metres).
-    pub knot_m: f64,
-    /// Relative weight of the third-difference penalty at a residual scale of 1 mm (a
-    /// single D435 frame at 0.55 m); the first fit uses it as is.
-    pub penalty: f64,
-    /// Refits scale the penalty with the squared residual scale (see
-    /// [`noise_scaled_penalty`]); false keeps `penalty` for every fit.
-    pub adaptive_penalty: bool,
-    /// The last robust refit lowers the penalty (to a quarter at most) where the previous
-    /// fit's residuals show local structure beyond the noise ([`penalty`]), when their scale
-    /// lies between [`PENALTY_MIN_SCALE_M`] and [`LOCAL_PENALTY_MAX_SCALE_M`] and is not a
-    /// quantised frame's rounding staircase ([`STAIRCASE_SCALE_QUANTA`]).
-    pub local_penalty: bool,
-    /// Robust reweighting rounds after the first fit.
-    pub robust_iterations: usize,
-    /// Depths accepted (metres).
-    pub depth_range: DepthRange,
-    /// Fewest inlier samples accepted.
-    pub min_points: usize,
-    /// Longest stretch along the path without inliers near it (metres).
-    pub max_gap_m: f64,
-    /// How far an end of the path may lie beyond the data (metres).
-    pub max_extrapolation_m: f64,
-    /// The back must hold inliers at least this far across the path on both sides (metres;
-    /// 0 turns the check off): nearer the body's edge the pad overhangs it and the flank,
-    /// seen at grazing incidence, gives no trustworthy normal.
-    pub edge_margin_m: f64,
-    /// Largest residual scale (MAD of the fit's residuals, metres) of a frame whose shape is
-    /// trusted (0 turns the check off): one D435 frame reads about 1 mm at 0.55 m and 4 mm at
-    /// 1 m; a frame several times noisier than the camera's stereo noise (sunlight, a dark or
-    /// glossy back, a fault) is refused rather than followed.
-    pub max_noise_m: f64,
-    /// Finer detail where the fit cannot hold the data ([`detail`]): a patch on knots half
-    /// as far apart is added where a 3 × 3 window of bins' standardised mean residuals has a
-    /// sum of squares beyond this (noise alone: a χ² with 9 degrees of freedom, beyond 40 in
-    /// one window of 130,000) and neighbouring bins' residuals share their sign (the
-    /// window's coherence, [`detail`]); 0 turns it off. Averaged frames only (a residual scale below
-    /// [`LOCAL_PENALTY_MAX_SCALE_M`], above [`PENALTY_MIN_SCALE_M`], not a rounding staircase),
-    /// as the local penalty.
-    pub detail_threshold: f64,
-}
-
-impl Default for SurfaceConfig {
-    /// ±4 cm band, 3 cm margins, every pixel, 1 cm knots, penalty 0.05 at a 1 mm noise
-    /// scale and following the noise, two robust rounds (measured on ANNY backs: README,
-    /// "The back as a surface"); frames with a residual scale above 5 mm refused.
-    ///
-    /// ```
-    /// let c = backstroke_core::surface::SurfaceConfig::default();
-    /// assert_eq!((c.band_m, c.max_noise_m), (0.04, 0.005));
-    /// ```
-    fn default() -> Self {
-        Self {
-            band_m: 0.04,
-            margin_m: 0.03,
-            stride_px: 1.0,
-            knot_m: 0.01,
-            penalty: 0.05,
-            adaptive_penalty: true,
-            local_penalty: true,
-            robust_iterations: 2,
-            depth_range: DepthRange::default(),
-            min_points: 50,
-            max_gap_m: 0.03,
-            max_extrapolation_m: 0.01,
-            edge_margin_m: 0.015,
-            max_noise_m: 0.005,
-            detail_threshold: DEFAULT_DETAIL_THRESHOLD,
-        }
-    }
-}
-
-/// [`SurfaceConfig::detail_threshold`]'s default (measured on the population's drawn bodies:
-/// README, "Detail where the knots cannot follow").
-pub const DEFAULT_DETAIL_THRESHOLD: f64 = 40.0;
-
-impl SurfaceConfig {
-    /// Checks every field.
-    pub fn validated(self) -> Result<Self> {
-        let in_range = |name: &'static str, v: f64, lo: f64, hi: f64, reason: &'static str| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(v)
-            } else {
-                Err(Error::InvalidParameter {
-                    name,
-                    value: v,
-                    reason,
-                })
-            }
-        };
-        in_range(
-            "band_m",
-            self.band_m,
-            0.005,
-            0.2,
-            "must lie in [0.005, 0.2] m",
-        )?;
-        in_range(
-            "margin_m",
-            self.margin_m,
-            0.0,
-            0.2,
-            "must lie in [0, 0.2] m",
-        )?;
-        in_range(
-            "stride_px",
-            self.stride_px,
-            1.0,
-            16.0,
-            "must lie in [1, 16] px",
-        )?;
-        in_range(
-            "knot_m",
-            self.knot_m,
-            0.005,
-            0.2,
-            "must lie in [0.005, 0.2] m",
-        )?;
-        in_range("penalty", self.penalty, 0.0, 1e6, "must lie in [0, 1e6]")?;
-        if self.robust_iterations > 20 {
-            return Err(Error::InvalidParameter {
-                name: "robust_iterations",
-                value: self.robust_iterations as f64,
-                reason: "must be at most 20",
-            });
-        }
-        if self.min_points < 10 || self.min_points > 1_000_000 {
-            return Err(Error::InvalidParameter {
-                name: "min_points",
-                value: self.min_points as f64,
-                reason: "must lie in [10, 1000000] for a surface",
-            });
-        }
-        positive("max_gap_m", self.max_gap_m)?;
-        non_negative("max_extrapolation_m", self.max_extrapolation_m)?;
-        in_range(
-            "edge_margin_m",
-            self.edge_margin_m,
-            0.0,
-            self.band_m,
-            "must lie in [0, band_m] m",
-        )?;
-        non_negative("max_noise_m", self.max_noise_m)?;
-        non_negative("detail_threshold", self.detail_threshold)?;
-        self.depth_range.validated()?;
-        Ok(self)
-    }
 }
 
 /// Most B-spline coefficients one surface fit may solve for. The banded solve grows with the
@@ -355,49 +203,9 @@ impl Surface {
         let f = 0.5 * (intrinsics.fx + intrinsics.fy);
         let sampler = Sampler::new(depth, intrinsics, config.depth_range, keep);
 
-        // Scale: pixels per metre at the median depth along the path itself.
-        let (bare, _, bare_len) = ImageCurve::through(pixels, 0.0);
-        let mut zs: Vec<f64> = Vec::new();
-        let mut l = 0.0;
-        while l <= bare_len {
-            let (c, _) = bare.at(l);
-            if let Some(p) = sampler.at(c[0], c[1]) {
-                zs.push(p[2]);
-            }
-            l += config.stride_px;
-        }
-        let stations_on_path = (bare_len / config.stride_px).floor() as usize + 1;
-        if zs.len() < 3 {
-            let stations: Vec<[f64; 2]> = (0..stations_on_path)
-                .map(|i| bare.at(i as f64 * config.stride_px).0)
-                .collect();
-            if let Some(e) = crate::camera::out_of_range(depth, &stations, &config.depth_range) {
-                return Err(e);
-            }
-            return Err(Error::TooFewPoints {
-                valid: zs.len(),
-                total: stations_on_path,
-                required: 3,
-            });
-        }
-        let z_ref = crate::profile::median(&mut zs).expect("non-empty");
+        let z_ref = path_depth_m(&sampler, depth, pixels, &config)?;
         let px_per_m = f / z_ref;
-        // Lattice points beyond the image are holes: a band or margin longer than the image's
-        // diagonal says the focal length or the depth's unit is wrong, and would only allocate.
-        let diagonal_px = (intrinsics.width as f64).hypot(intrinsics.height as f64);
-        for (what, length_m) in [("band_m", config.band_m), ("margin_m", config.margin_m)] {
-            let length_px = length_m * px_per_m;
-            if length_px > diagonal_px {
-                return Err(Error::BandBeyondImage {
-                    what,
-                    length_m,
-                    length_px,
-                    depth_m: z_ref,
-                    focal_px: f,
-                    diagonal_px,
-                });
-            }
-        }
+        check_band_in_image(intrinsics, &config, z_ref, f)?;
         let (curve, l0, l1) = ImageCurve::through(pixels, config.margin_m * px_per_m);
         let stride = config.stride_px;
         let ni = (curve.length_px() / stride).floor() as usize + 1;
@@ -459,38 +267,7 @@ impl Surface {
         let n_fit = n_points - footprint.repeated_valid + footprint.extra.len();
 
         // Frame of the back's principal plane, from the main region's moments.
-        let nm = n_main as f64;
-        let mean = Vector3::from(moments.s) / nm;
-        let origin = Vector3::from(reference) + mean;
-        let ss = moments.ss;
-        let cov = Matrix3::new(
-            ss[0], ss[1], ss[2], ss[1], ss[3], ss[4], ss[2], ss[4], ss[5],
-        ) - mean * mean.transpose() * nm;
-        let eig = SymmetricEigen::new(cov);
-        let order = {
-            let mut o = [0usize, 1, 2];
-            o.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-            o
-        };
-        let mut n0: Vector3<f64> = eig.eigenvectors.column(order[0]).into_owned();
-        if n0.dot(&origin) > 0.0 {
-            n0 = -n0;
-        }
-        // e1: the path's direction (first to last station's ray at the plane), in the plane.
-        let on_plane = |px: [f64; 2]| -> Vector3<f64> {
-            let r = Vector3::from(intrinsics.deproject(px[0], px[1], 1.0));
-            r * (origin.dot(&n0) / r.dot(&n0))
-        };
-        let (ps, _) = curve.at(l0);
-        let (pe, _) = curve.at(l1);
-        let chord = on_plane(pe) - on_plane(ps);
-        let mut e1 = chord - n0 * chord.dot(&n0);
-        if e1.norm().is_nan() || e1.norm() <= 1e-9 {
-            e1 = eig.eigenvectors.column(order[2]).into_owned();
-            e1 -= n0 * e1.dot(&n0);
-        }
-        let e1 = e1.normalize();
-        let e2 = n0.cross(&e1);
+        let frame = PlaneFrame::of_region(&moments, reference, intrinsics, &curve, l0, l1);
 
         // Stations on the path and the centre line's camera points (before the lattice's
         // points become plane coordinates).
@@ -508,9 +285,7 @@ impl Surface {
         regions.label.extend_from_slice(&footprint.extra_label);
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for (q, &l) in local.iter_mut().zip(&regions.label) {
-            let d = [q[0] - origin.x, q[1] - origin.y, q[2] - origin.z];
-            let dot = |e: &Vector3<f64>| d[0] * e.x + d[1] * e.y + d[2] * e.z;
-            *q = [dot(&e1), dot(&e2), dot(&n0)];
+            *q = frame.local(q);
             // min/max ignore a hole's NaN.
             if l == main || q[2].abs() <= BOX_HEIGHT_M {
                 lo = [lo[0].min(q[0]), lo[1].min(q[1])];
@@ -624,100 +399,19 @@ impl Surface {
         };
         let lw = &lattice_weight[..];
 
-        // Coverage along the path: stations with an inlier in the inner half of the band.
-        let near_cols: Vec<usize> = (0..nj).filter(|&jj| lattice_near(jj, half)).collect();
-        let coverage = |ok: &dyn Fn(usize) -> bool| -> Vec<bool> {
-            (0..ni)
-                .map(|i| near_cols.iter().any(|&jj| ok(i * nj + jj)))
-                .collect()
-        };
-        let m_per_station = stride / px_per_m;
-        // The longest gap (metres) and the stations it spans (all of them when none is
-        // covered).
-        let longest_gap = |covered: &[bool]| -> (f64, std::ops::Range<usize>) {
-            let inside = &covered[i0..=i1];
-            let (Some(a), Some(b)) = (
-                inside.iter().position(|&c| c),
-                inside.iter().rposition(|&c| c),
-            ) else {
-                return (f64::INFINITY, i0..i1 + 1);
-            };
-            let (mut run, mut longest, mut end) = (0usize, 0usize, a);
-            for (k, &c) in inside[a..=b].iter().enumerate() {
-                run = if c { 0 } else { run + 1 };
-                if run > longest {
-                    (longest, end) = (run, a + k + 1);
-                }
-            }
-            (
-                (longest + 1) as f64 * m_per_station,
-                i0 + end - longest..i0 + end,
-            )
-        };
-        // A gap the arm's own pixels make is the arm in the camera's view, not the back's.
-        let arm_gap = |gap_m: f64, stations: std::ops::Range<usize>| -> Error {
-            let at_m = stations.start.saturating_sub(i0) as f64 * m_per_station;
-            match arm_share(&lattice.vetoed, lw, nj, stations, &|jj| {
-                lattice_near(jj, half)
-            }) {
-                Some(share) => Error::ArmInView {
-                    at_m,
-                    length_m: gap_m,
-                    where_: "on the path".into(),
-                    share_pct: 100.0 * share,
-                },
-                None => Error::DataGap {
-                    gap_m,
-                    max_gap_m: config.max_gap_m,
-                },
-            }
-        };
-        // A stretch without any depth at all is a gap, whichever region the data belong to.
-        let (seen, stations) = longest_gap(&coverage(&|k| !local[k][2].is_nan()));
-        if seen > config.max_gap_m {
-            return Err(arm_gap(seen, stations));
-        }
-        let covered = coverage(&|k| lw[k] > 0.0);
-        let first = covered.iter().position(|&c| c);
-        let last = covered.iter().rposition(|&c| c);
-        let (Some(first), Some(last)) = (first, last) else {
-            return Err(Error::TooFewPoints {
-                valid: 0,
-                total,
-                required: config.min_points,
-            });
-        };
-        for (which, beyond) in [
-            ("start", first.saturating_sub(i0)),
-            ("end", i1.saturating_sub(last)),
-        ] {
-            let beyond_m = beyond as f64 * m_per_station;
-            if beyond_m > config.max_extrapolation_m {
-                return Err(Error::Extrapolation {
-                    which,
-                    beyond_m,
-                    max_gap_m: config.max_extrapolation_m,
-                });
-            }
-        }
-        let (max_gap_m, stations) = longest_gap(&covered);
-        if max_gap_m > config.max_gap_m {
-            return Err(arm_gap(max_gap_m, stations));
-        }
-        if let Some(e) = edge_check(
-            lw,
-            &lattice.vetoed,
-            &config,
-            i0,
-            i1,
+        let stations = Stations {
+            ni,
             nj,
             half,
-            m_per_station,
-            &curve,
-            stride,
-        ) {
-            return Err(e);
-        }
+            i0,
+            i1,
+            m_per_station: stride / px_per_m,
+            curve: &curve,
+            stride_px: stride,
+        };
+        let has_depth = |k: usize| !local[k][2].is_nan();
+        let max_gap_m =
+            coverage::check(&stations, &has_depth, lw, &lattice.vetoed, &config, total)?;
         let mut field = field;
         // Detail, as the local penalty, only where the penalty's bias rather than the noise sets
         // the error: averaged frames. A single frame's residual pattern is mostly its noise (on
@@ -754,10 +448,10 @@ impl Surface {
         ws.member = member;
         ws.weight = weight;
         Ok(Self {
-            origin,
-            e1,
-            e2,
-            n0,
+            origin: frame.origin,
+            e1: frame.e1,
+            e2: frame.e2,
+            n0: frame.n0,
             field,
             curve,
             path_px: [l0, l1],
@@ -770,6 +464,69 @@ impl Surface {
             centre_line,
         })
     }
+}
+
+/// The depth of the back along the path itself (metres): the median of the depth samples at
+/// every `stride_px` of the bare image path through `pixels` (no margins). Fewer than three
+/// samples are refused, naming depths outside the range when they are why.
+fn path_depth_m(
+    sampler: &Sampler<'_, '_>,
+    depth: &DepthView<'_>,
+    pixels: &[[f64; 2]],
+    config: &SurfaceConfig,
+) -> Result<f64> {
+    let (bare, _, bare_len) = ImageCurve::through(pixels, 0.0);
+    let mut zs: Vec<f64> = Vec::new();
+    let mut l = 0.0;
+    while l <= bare_len {
+        let (c, _) = bare.at(l);
+        if let Some(p) = sampler.at(c[0], c[1]) {
+            zs.push(p[2]);
+        }
+        l += config.stride_px;
+    }
+    let stations_on_path = (bare_len / config.stride_px).floor() as usize + 1;
+    if zs.len() < 3 {
+        let stations: Vec<[f64; 2]> = (0..stations_on_path)
+            .map(|i| bare.at(i as f64 * config.stride_px).0)
+            .collect();
+        if let Some(e) = crate::camera::out_of_range(depth, &stations, &config.depth_range) {
+            return Err(e);
+        }
+        return Err(Error::TooFewPoints {
+            valid: zs.len(),
+            total: stations_on_path,
+            required: 3,
+        });
+    }
+    Ok(crate::profile::median(&mut zs).expect("non-empty"))
+}
+
+/// Refuses a band or margin longer than the image's diagonal at the path's depth `z_ref`
+/// (metres; focal length `f` pixels): lattice points beyond the image are holes, so such a
+/// length says the focal length or the depth's unit is wrong, and would only allocate.
+fn check_band_in_image(
+    intrinsics: &Intrinsics,
+    config: &SurfaceConfig,
+    z_ref: f64,
+    f: f64,
+) -> Result<()> {
+    let px_per_m = f / z_ref;
+    let diagonal_px = (intrinsics.width as f64).hypot(intrinsics.height as f64);
+    for (what, length_m) in [("band_m", config.band_m), ("margin_m", config.margin_m)] {
+        let length_px = length_m * px_per_m;
+        if length_px > diagonal_px {
+            return Err(Error::BandBeyondImage {
+                what,
+                length_m,
+                length_px,
+                depth_m: z_ref,
+                focal_px: f,
+                diagonal_px,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The penalty of a refit whose previous fit left residuals of robust scale `mad_m`:
@@ -796,120 +553,4 @@ fn scaled_penalty(penalty: f64, adaptive: bool, mad_m: f64) -> f64 {
     }
     let r = mad_m.max(PENALTY_MIN_SCALE_M) / PENALTY_REF_SCALE_M;
     penalty * r * r
-}
-
-/// The longest stretch of stations `i0..=i1` lacking inliers (`weight > 0`) at `edge_margin_m` or
-/// more across the path on one side, when longer than `max_gap_m`: [`Error::NearEdge`].
-#[allow(clippy::too_many_arguments)]
-fn edge_check(
-    weight: &[f64],
-    vetoed: &[bool],
-    config: &SurfaceConfig,
-    i0: usize,
-    i1: usize,
-    nj: usize,
-    half: i64,
-    m_per_station: f64,
-    curve: &ImageCurve,
-    stride: f64,
-) -> Option<Error> {
-    let h = half as usize;
-    let reach = (config.edge_margin_m / m_per_station).ceil() as usize;
-    if config.edge_margin_m <= 0.0 || reach > h {
-        return None;
-    }
-    // Side 0: columns j < 0 of the lattice, side 1: j > 0; each beyond `reach` of the path.
-    let side_cols = |side: usize| {
-        if side == 0 {
-            0..h - reach + 1
-        } else {
-            h + reach..nj
-        }
-    };
-    let supported = |i: usize, side: usize| {
-        weight[i * nj..(i + 1) * nj][side_cols(side)]
-            .iter()
-            .any(|&w| w > 0.0)
-    };
-    // (run length, first station, side) of the longest run.
-    let mut worst = (0usize, 0usize, 0usize);
-    for side in 0..2 {
-        let mut run = 0usize;
-        for i in i0..=i1 {
-            run = if supported(i, side) { 0 } else { run + 1 };
-            if run > worst.0 {
-                worst = (run, i + 1 - run, side);
-            }
-        }
-    }
-    let (run, first, side) = worst;
-    let length_m = run as f64 * m_per_station;
-    if length_m <= config.max_gap_m {
-        return None;
-    }
-    // The image direction of that side at the run's start: lattice offset j·(−t_v, t_u).
-    let (_, t) = curve.at(first as f64 * stride);
-    let sign = if side == 0 { -1.0 } else { 1.0 };
-    let d = [-t[1] * sign, t[0] * sign];
-    let towards = if d[0].abs() >= d[1].abs() {
-        if d[0] > 0.0 {
-            "right"
-        } else {
-            "left"
-        }
-    } else if d[1] > 0.0 {
-        "bottom"
-    } else {
-        "top"
-    };
-    let at_m = first.saturating_sub(i0) as f64 * m_per_station;
-    let far = side_cols(side);
-    if let Some(share) = arm_share(vetoed, weight, nj, first..first + run, &|jj| {
-        far.contains(&jj)
-    }) {
-        return Some(Error::ArmInView {
-            at_m,
-            length_m,
-            where_: format!("on the image's {towards} side of it"),
-            share_pct: 100.0 * share,
-        });
-    }
-    Some(Error::NearEdge {
-        at_m,
-        length_m,
-        edge_margin_m: config.edge_margin_m,
-        towards,
-    })
-}
-
-/// When the self-filter's veto (`vetoed`, per lattice sample; empty without a filter) is the
-/// main reason samples of `stations` × the columns `cols` hold no inlier (at least half of
-/// those without one are the arm's), that share; else None.
-fn arm_share(
-    vetoed: &[bool],
-    weight: &[f64],
-    nj: usize,
-    stations: std::ops::Range<usize>,
-    cols: &dyn Fn(usize) -> bool,
-) -> Option<f64> {
-    if vetoed.is_empty() {
-        return None;
-    }
-    let (mut unsupported, mut arm) = (0usize, 0usize);
-    for i in stations {
-        for jj in (0..nj).filter(|&jj| cols(jj)) {
-            let k = i * nj + jj;
-            if k < weight.len() && weight[k] <= 0.0 {
-                unsupported += 1;
-                arm += vetoed[k] as usize;
-            }
-        }
-    }
-    (unsupported > 0 && 2 * arm >= unsupported).then(|| arm as f64 / unsupported as f64)
-}
-
-/// Whether lattice column `jj` (of `2·half + 1`) lies in the inner half of the band.
-#[inline]
-fn lattice_near(jj: usize, half: i64) -> bool {
-    2 * (jj as i64 - half).abs() <= half
 }
