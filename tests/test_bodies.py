@@ -157,6 +157,30 @@ def test_stroke_points_follow_the_skin(body: BodyMesh) -> None:
         stroke_points(body, length_m=0.5, direction="across")
 
 
+def test_an_across_stroke_as_wide_as_the_back_is_placed_or_said_to_leave_it(
+    body: BodyMesh,
+) -> None:
+    # Lengths up to past the back's width, 1 mm apart: an end landing at the back's very edge
+    # took the skin's missing point beyond it into the markers (a NaN marker, and a misleading
+    # "query points must be finite" from the mesh) instead of saying the stroke leaves the back.
+    # Off the midline the nearer edge is reached first.
+    for offset_m in (-0.06, 0.0, 0.06):
+        placed, refused = 0, 0
+        for length_mm in range(200, 501, 2):
+            try:
+                s = stroke_points(
+                    body, offset_m=offset_m, length_m=length_mm / 1000, direction="across"
+                )
+            except InputError as e:
+                assert "leaves the back" in str(e), (offset_m, length_mm, str(e))
+                refused += 1
+                continue
+            assert np.isfinite(s.markers_m).all(), (offset_m, length_mm)
+            assert np.isfinite(s.path_m).all(), (offset_m, length_mm)
+            placed += 1
+        assert placed > 0 and refused > 0, offset_m
+
+
 def _with(body: BodyMesh, v: np.ndarray | None = None, f: np.ndarray | None = None) -> BodyMesh:
     return BodyMesh(body.vertices_m if v is None else v, body.faces if f is None else f, "bad")
 

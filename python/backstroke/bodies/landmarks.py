@@ -216,11 +216,17 @@ def stroke_points(
             )
         s0 = 0.0
     else:
-        s = _arc(np.where(gone[:, None], 0.0, pts))
+        # The skin's unbroken run through the middle of the line: the stroke must lie in it
+        # (an end interpolated towards a point past the back's edge would be no point at all).
         mid_i = len(pts) // 2
-        s0 = s[mid_i] - length_m / 2
-        lo, hi = np.searchsorted(s, s0), np.searchsorted(s, s0 + length_m)
-        if s0 < 0 or s0 + length_m > s[-1] or gone[lo : hi + 1].any():
+        left = np.flatnonzero(gone[:mid_i])
+        right = np.flatnonzero(gone[mid_i:])
+        lo = int(left[-1]) + 1 if left.size else 0
+        hi = mid_i + int(right[0]) if right.size else len(pts)
+        pts = pts[lo:hi]
+        s = _arc(pts) if len(pts) else np.zeros(0)
+        s0 = s[mid_i - lo] - length_m / 2 if hi > mid_i else -1.0
+        if s0 < 0 or s0 + length_m > s[-1]:
             raise InputError(
                 f"body {body.name!r}: a {length_m * 1000:.0f} mm stroke across the back "
                 "leaves the back"
