@@ -147,8 +147,9 @@ def plan_stroke(
     folds across the path that tightly and, a centimetre to either side, lies more than 6° off
     the tool's normal (a fold parallel to the path the pad would rest across; checked while
     ``min_bend_radius_m`` > 0), and one that runs nearer than ``edge_margin_m`` to the back's
-    edge on either side (the pad would overhang it), and a frame whose fit leaves a residual
-    scale above ``max_noise_m`` (far noisier than a depth camera).
+    edge on either side (the pad would overhang it) or ends on it (the back seen for less than
+    the pad's 5 mm radius beyond an end; checked while ``edge_margin_m`` > 0), and a frame
+    whose fit leaves a residual scale above ``max_noise_m`` (far noisier than a depth camera).
     ``"cubic"`` follows the robust cubic fit of the profile (the paper); ``"linear"`` is the
     straight chord between the same end points at one orientation (``lateral`` and ``band_px``
     apply to these two only; no ``via``). ``lateral``: ``"constant"`` holds the across-stroke

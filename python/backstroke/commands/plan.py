@@ -112,7 +112,7 @@ def add_parser(sub: Any) -> None:
         default=DEFAULT_EDGE_MARGIN_M * 1000.0,
         help="surface: refuse a path nearer than this to the back's edge on either side "
         f"(mm; the pad would overhang the body), default {DEFAULT_EDGE_MARGIN_M * 1000:.0f}; "
-        "0 turns the check off",
+        "0 turns the check off, and the one that refuses a path ending on the back's edge",
     )
     p.add_argument(
         "--max-noise-mm",

@@ -259,6 +259,17 @@ pub enum Error {
         /// The image direction of the missing side: `left`, `right`, `top` or `bottom`.
         towards: &'static str,
     },
+    /// An end of the path lies on the back's edge: inlier depth goes on beyond it for less than
+    /// `end_margin_m`, the pad's radius the tool's normal there is averaged over.
+    #[error("the stroke's {which} lies on the back's edge: the back goes on only {beyond_m:.3} m beyond it (no inlier depth farther out; at least {end_margin_m} m, the pad's radius): the tool's normal there would reach past what the camera sees, at the grazing edge of the back — move the {which} pixel farther onto the back")]
+    EndAtEdge {
+        /// `start` or `end`.
+        which: &'static str,
+        /// How far inlier depth goes on beyond that end of the path (metres).
+        beyond_m: f64,
+        /// The support required beyond each end (metres).
+        end_margin_m: f64,
+    },
     /// The arm itself hides the back around the path from the camera: the band's pixels there
     /// are the arm's own (the self-filter's veto), so the back's shape and edge are unseen.
     #[error("the arm hides the back from the camera for {length_m:.3} m from {at_m:.3} m along the path, {where_} ({share_pct:.0} % of the band's pixels there are the arm's own, by the self-filter): the camera cannot see the back there — move the arm out of the view, or the path")]
@@ -466,6 +477,7 @@ impl Error {
             | Error::TightBend { .. }
             | Error::CreaseBeside { .. }
             | Error::NearEdge { .. }
+            | Error::EndAtEdge { .. }
             | Error::ArmInView { .. }
             | Error::TooNoisy { .. }
             | Error::NoDepth { .. }

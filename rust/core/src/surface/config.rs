@@ -2,8 +2,8 @@
 
 #[cfg(doc)]
 use super::{
-    detail, noise_scaled_penalty, penalty, LOCAL_PENALTY_MAX_SCALE_M, PENALTY_MIN_SCALE_M,
-    STAIRCASE_SCALE_QUANTA,
+    detail, noise_scaled_penalty, penalty, END_MARGIN_M, LOCAL_PENALTY_MAX_SCALE_M,
+    PENALTY_MIN_SCALE_M, STAIRCASE_SCALE_QUANTA,
 };
 use crate::camera::DepthRange;
 use crate::error::{non_negative, positive, Error, Result};
@@ -41,8 +41,9 @@ pub struct SurfaceConfig {
     /// How far an end of the path may lie beyond the data (metres).
     pub max_extrapolation_m: f64,
     /// The back must hold inliers at least this far across the path on both sides (metres;
-    /// 0 turns the check off): nearer the body's edge the pad overhangs it and the flank,
-    /// seen at grazing incidence, gives no trustworthy normal.
+    /// 0 turns the check off, and the one of the ends, [`END_MARGIN_M`]): nearer the body's
+    /// edge the pad overhangs it and the flank, seen at grazing incidence, gives no
+    /// trustworthy normal.
     pub edge_margin_m: f64,
     /// Largest residual scale (MAD of the fit's residuals, metres) of a frame whose shape is
     /// trusted (0 turns the check off): one D435 frame reads about 1 mm at 0.55 m and 4 mm at

@@ -1,7 +1,8 @@
 //! Whether a fit covers its path well enough to be followed: depth and inliers all along the
 //! path (no gap longer than `max_gap_m`), neither end beyond the data (`max_extrapolation_m`),
-//! and inliers at `edge_margin_m` or more to both sides of the path (not the body's edge). A
-//! gap the self-filter's veto explains is named as the arm in the camera's view.
+//! inliers at `edge_margin_m` or more to both sides of the path and at [`END_MARGIN_M`] beyond
+//! both its ends (not the body's edge). A gap the self-filter's veto explains is named as the arm in the
+//! camera's view.
 
 use std::ops::Range;
 
@@ -117,10 +118,77 @@ pub(super) fn check(
     if max_gap_m > config.max_gap_m {
         return Err(arm_gap(max_gap_m, stations));
     }
-    match edge_check(st, weight, vetoed, config) {
+    match end_check(st, &covered, weight, vetoed, config) {
         Some(e) => Err(e),
-        None => Ok(max_gap_m),
+        None => match edge_check(st, weight, vetoed, config) {
+            Some(e) => Err(e),
+            None => Ok(max_gap_m),
+        },
     }
+}
+
+/// How far the back must go on beyond each end of the path (metres; with the side check, on
+/// when `edge_margin_m > 0`): the default pad radius, over which the tool's normal at the end
+/// is averaged. At an end on the body's silhouette that disc reaches past the data onto the
+/// extrapolated surface, where the back is seen at a grazing angle: 30 cm strokes across
+/// narrow upper backs, whose ends lay 2–4 mm inside the silhouette, ended 1.0° off the mesh's
+/// normal on exact depth and 1.9–2.4° on 8 frames (README, "An end at the body's edge").
+pub const END_MARGIN_M: f64 = 0.005;
+
+/// Beyond each end of the path the back must go on for [`END_MARGIN_M`]: the stations
+/// `covered` (an inlier in the inner half of the band) must run on unbroken that far past the
+/// end, as far as the lattice's margin reaches (a margin set shorter is judged over its
+/// length). Else [`Error::EndAtEdge`] (or [`Error::ArmInView`] when the self-filter's veto
+/// explains the stations left uncovered). Off with the side check (`edge_margin_m = 0`).
+fn end_check(
+    st: &Stations<'_>,
+    covered: &[bool],
+    weight: &[f64],
+    vetoed: &[bool],
+    config: &SurfaceConfig,
+) -> Option<Error> {
+    if config.edge_margin_m <= 0.0 {
+        return None;
+    }
+    let reach = (END_MARGIN_M / st.m_per_station).ceil() as usize;
+    let path_m = (st.i1 - st.i0) as f64 * st.m_per_station;
+    let ends: [(&'static str, Vec<usize>, f64); 2] = [
+        (
+            "start",
+            (st.i0.saturating_sub(reach)..st.i0).rev().collect(),
+            0.0,
+        ),
+        (
+            "end",
+            (st.i1 + 1..(st.i1 + 1 + reach).min(st.ni)).collect(),
+            path_m,
+        ),
+    ];
+    for (which, beyond, at_m) in ends {
+        let run = beyond.iter().take_while(|&&i| covered[i]).count();
+        if run == beyond.len() {
+            continue;
+        }
+        let beyond_m = run as f64 * st.m_per_station;
+        let (a, b) = (beyond[run], beyond[beyond.len() - 1]);
+        let uncovered = a.min(b)..a.max(b) + 1;
+        if let Some(share) = arm_share(vetoed, weight, st.nj, uncovered, &|jj| {
+            lattice_near(jj, st.half)
+        }) {
+            return Some(Error::ArmInView {
+                at_m,
+                length_m: END_MARGIN_M - beyond_m,
+                where_: format!("beyond the path's {which}"),
+                share_pct: 100.0 * share,
+            });
+        }
+        return Some(Error::EndAtEdge {
+            which,
+            beyond_m,
+            end_margin_m: END_MARGIN_M,
+        });
+    }
+    None
 }
 
 /// The longest stretch of stations `i0..=i1` lacking inliers (`weight > 0`) at `edge_margin_m`
@@ -231,4 +299,96 @@ fn arm_share(
 #[inline]
 pub(super) fn lattice_near(jj: usize, half: i64) -> bool {
     2 * (jj as i64 - half).abs() <= half
+}
+
+#[cfg(test)]
+mod tests {
+    use ndarray::Array2;
+
+    use super::*;
+    use crate::camera::{DepthView, Intrinsics};
+    use crate::surface_stroke::{plan_surface_stroke, SurfacePlanConfig};
+
+    /// A flat back at 0.6 m above image row `edge`, the wall 1 m behind it below; a vertical
+    /// path down column 212 from row 30 to `mm` millimetres (on the back) above the edge, and
+    /// the pixel per millimetre.
+    fn back_above(edge: usize, mm: f64) -> (Intrinsics, Array2<f32>, [[f64; 2]; 2]) {
+        let k = Intrinsics::new(424, 240, 213.0, 213.0, 211.5, 119.5).unwrap();
+        let d = Array2::from_shape_fn(
+            (k.height, k.width),
+            |(v, _)| {
+                if v < edge {
+                    0.6
+                } else {
+                    1.6
+                }
+            },
+        );
+        let px_per_mm = k.fy / 0.6 / 1000.0;
+        let end_v = edge as f64 - 0.5 - mm * px_per_mm;
+        (k, d, [[212.0, 30.0], [212.0, end_v]])
+    }
+
+    #[test]
+    fn an_end_on_the_backs_edge_is_refused_and_one_the_pad_rests_inside_planned() {
+        let cfg = SurfacePlanConfig::default();
+        for (mm, refused) in [
+            (0.0, true),
+            (2.0, true),
+            (3.5, true),
+            (7.0, false),
+            (12.0, false),
+        ] {
+            let (k, d, path) = back_above(200, mm);
+            let view = DepthView::Metres(d.view());
+            let got = plan_surface_stroke(&view, &k, &path, &cfg, None);
+            assert_eq!(got.is_err(), refused, "{mm} mm inside: {:?}", got.err());
+            if let Err(err) = got {
+                match err {
+                    Error::EndAtEdge {
+                        which, beyond_m, ..
+                    } => {
+                        assert_eq!(which, "end");
+                        assert!((beyond_m - mm / 1000.0).abs() < 0.002, "{mm} mm: {err}");
+                    }
+                    _ => panic!("{mm} mm inside: {err}"),
+                }
+                assert_eq!(err.kind(), crate::error::ErrorKind::Fit);
+                // Walked the other way, it is the start; with the edge checks off it plans.
+                let back = [path[1], path[0]];
+                let err = plan_surface_stroke(&view, &k, &back, &cfg, None).unwrap_err();
+                assert!(
+                    matches!(err, Error::EndAtEdge { which: "start", .. }),
+                    "{err}"
+                );
+                assert!(err.to_string().contains("move the start pixel"), "{err}");
+                let mut off = cfg;
+                off.surface.edge_margin_m = 0.0;
+                plan_surface_stroke(&view, &k, &path, &off, None).unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn the_arm_beyond_an_end_is_named_not_taken_for_the_backs_edge() {
+        // The back fills the view; the self-filter vetoes everything 2 mm beyond the end.
+        let (k, _, path) = back_above(200, 2.0);
+        let d = Array2::from_elem((k.height, k.width), 0.6f32);
+        let view = DepthView::Metres(d.view());
+        let y_end = (path[1][1] - k.ppy) / k.fy * 0.6;
+        let keep = |p: &[f64; 3]| p[1] < y_end + 0.002;
+        let err = plan_surface_stroke(&view, &k, &path, &SurfacePlanConfig::default(), Some(&keep))
+            .unwrap_err();
+        match &err {
+            Error::ArmInView {
+                where_, share_pct, ..
+            } => {
+                assert_eq!(where_, "beyond the path's end", "{err}");
+                assert!(*share_pct > 99.0, "{err}");
+            }
+            _ => panic!("{err}"),
+        }
+        // Without the arm the same path plans.
+        plan_surface_stroke(&view, &k, &path, &SurfacePlanConfig::default(), None).unwrap();
+    }
 }

@@ -47,6 +47,7 @@ use band::{Lattice, Regions, Sampler, NO_REGION};
 pub(crate) use cast::{Caster, DiscRule};
 pub use config::{SurfaceConfig, DEFAULT_DETAIL_THRESHOLD};
 use coverage::Stations;
+pub use coverage::END_MARGIN_M;
 use curve::{validate_path, ImageCurve};
 use detail::DETAIL_PENALTY;
 use footprint::Footprint;
