@@ -160,7 +160,7 @@ def test_stroke_points_follow_the_skin(body: BodyMesh) -> None:
 def test_an_across_stroke_as_wide_as_the_back_is_placed_or_said_to_leave_it(
     body: BodyMesh,
 ) -> None:
-    # Lengths up to past the back's width, 1 mm apart: an end landing at the back's very edge
+    # Lengths up to past the back's width, 2 mm apart: an end landing at the back's very edge
     # took the skin's missing point beyond it into the markers (a NaN marker, and a misleading
     # "query points must be finite" from the mesh) instead of saying the stroke leaves the back.
     # Off the midline the nearer edge is reached first.

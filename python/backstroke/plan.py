@@ -155,7 +155,8 @@ def plan_stroke(
     apply to these two only; no ``via``). ``lateral``: ``"constant"`` holds the across-stroke
     coordinate (the paper's x) constant; ``"in_plane"`` keeps the waypoints on the stroke plane
     through the camera centre. ``max_gap_m`` bounds a stretch without data along the path,
-    ``max_extrapolation_m`` how far an end pixel may lie beyond the data; ``min_points``
+    ``max_extrapolation_m`` how far an end pixel may lie beyond the data (for the surface, with
+    ``edge_margin_m`` > 0, the back must also go on 5 mm past each end); ``min_points``
     (default 20 samples for a profile, 50 for a surface) the data needed. ``T_robot_camera``
     (4×4), when given, expresses ``positions``/``poses``/``normals`` in the robot base frame.
     ``self_filter`` (the arm at its measured configuration) drops depth pixels on the arm

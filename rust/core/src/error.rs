@@ -259,16 +259,20 @@ pub enum Error {
         /// The image direction of the missing side: `left`, `right`, `top` or `bottom`.
         towards: &'static str,
     },
-    /// An end of the path lies on the back's edge: inlier depth goes on beyond it for less than
-    /// `end_margin_m`, the pad's radius the tool's normal there is averaged over.
-    #[error("the stroke's {which} lies on the back's edge: the back goes on only {beyond_m:.3} m beyond it (no inlier depth farther out; at least {end_margin_m} m, the pad's radius): the tool's normal there would reach past what the camera sees, at the grazing edge of the back — move the {which} pixel farther onto the back")]
+    /// An end of the path lies on the back's edge (or the image's border), or past it: inlier
+    /// depth goes on beyond it, unbroken, for less than `end_margin_m`, the default pad radius
+    /// the tool's normal there is averaged over.
+    #[error("{}", end_at_edge(.which, *.beyond_m, *.end_margin_m, .edge))]
     EndAtEdge {
         /// `start` or `end`.
         which: &'static str,
-        /// How far inlier depth goes on beyond that end of the path (metres).
+        /// How far inlier depth goes on, unbroken, beyond that end of the path (metres);
+        /// negative: how far the end itself lies past the data.
         beyond_m: f64,
         /// The support required beyond each end (metres).
         end_margin_m: f64,
+        /// What ends the data there: `the back's edge` or `the image's border`.
+        edge: &'static str,
     },
     /// The arm itself hides the back around the path from the camera: the band's pixels there
     /// are the arm's own (the self-filter's veto), so the back's shape and edge are unseen.
@@ -499,45 +503,6 @@ fn entry(index: usize, link: Option<usize>) -> String {
     }
 }
 
-/// Largest coordinate magnitude (m) accepted for points, mesh vertices and pose translations
-/// in the robot's world: a work cell is metres across; 1 km is far beyond any of it.
-pub const MAX_COORDINATE_M: f64 = 1.0e3;
-
-/// Checks that every coordinate of a point is finite and within [`MAX_COORDINATE_M`].
-pub fn coordinates(what: &'static str, index: usize, link: Option<usize>, p: &[f64]) -> Result<()> {
-    match p.iter().find(|v| !within(**v, MAX_COORDINATE_M)) {
-        Some(&value) => Err(Error::Coordinate {
-            what,
-            index,
-            link,
-            value,
-        }),
-        None => Ok(()),
-    }
-}
-
-/// Whether `v` is finite and `|v| ≤ limit` (false for NaN).
-pub fn within(v: f64, limit: f64) -> bool {
-    v.is_finite() && v.abs() <= limit
-}
-
-/// Largest joint angle magnitude (rad) accepted: beyond it an angle is a unit mistake or
-/// garbage, and its turns are lost to rounding.
-pub const MAX_ANGLE_RAD: f64 = 1.0e3;
-
-/// Checks that every joint angle of configuration `index` is finite and within
-/// [`MAX_ANGLE_RAD`].
-pub fn joint_angles(index: usize, q: &[f64]) -> Result<()> {
-    match q.iter().position(|v| !within(*v, MAX_ANGLE_RAD)) {
-        Some(joint) => Err(Error::NonFiniteJoint {
-            index,
-            joint,
-            value: q[joint],
-        }),
-        None => Ok(()),
-    }
-}
-
 /// A number as people read it in a message: plain decimals in the everyday range, scientific
 /// notation outside it (Rust's `{}` writes 1e300 as 301 digits).
 #[derive(Debug, Clone, Copy)]
@@ -561,31 +526,22 @@ pub const PLAUSIBLE_DEPTH_M: std::ops::RangeInclusive<f64> = 0.03..=30.0;
 /// Result with the core's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
-/// Checks that `value` is finite and strictly positive.
-pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
+/// [`Error::EndAtEdge`]'s message.
+fn end_at_edge(which: &str, beyond_m: f64, end_margin_m: f64, edge: &str) -> String {
+    let place = if beyond_m > 0.0 {
+        format!("on {edge}: the back goes on only {beyond_m:.3} m beyond it")
+    } else if beyond_m < 0.0 {
+        format!("{:.3} m past {edge}", -beyond_m)
     } else {
-        Err(Error::InvalidParameter {
-            name,
-            value,
-            reason: "must be finite and > 0",
-        })
-    }
+        format!("on {edge}")
+    };
+    format!(
+        "the stroke's {which} lies {place} (no unbroken inlier depth farther out; the back must go on {end_margin_m} m past each end, the default pad radius): the tool's normal there would reach past what the camera sees — move the {which} pixel farther onto the back"
+    )
 }
 
-/// Checks that `value` is finite and not negative.
-pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(value)
-    } else {
-        Err(Error::InvalidParameter {
-            name,
-            value,
-            reason: "must be finite and >= 0",
-        })
-    }
-}
+pub use crate::checks::{coordinates, joint_angles, within, MAX_ANGLE_RAD, MAX_COORDINATE_M};
+pub(crate) use crate::checks::{non_negative, positive};
 
 #[cfg(test)]
 mod tests {
@@ -602,18 +558,5 @@ mod tests {
         assert_eq!(Num(0.25).to_string(), "0.25");
         assert_eq!(Num(-3e-9).to_string(), "-3e-9");
         assert_eq!(Num(f64::NAN).to_string(), "NaN");
-    }
-
-    #[test]
-    fn coordinates_refuse_non_finite_and_absurd() {
-        assert!(coordinates("p", 0, None, &[0.0, -999.0, 1000.0]).is_ok());
-        for bad in [f64::NAN, f64::INFINITY, 1e17, -1e300] {
-            let e = coordinates("points", 4, None, &[0.0, bad, 0.0]).unwrap_err();
-            assert_eq!(e.kind(), ErrorKind::Input);
-            assert!(
-                e.to_string().starts_with("points[4] holds the coordinate"),
-                "{e}"
-            );
-        }
     }
 }

@@ -14,6 +14,7 @@
 //! (x right, y down, z forward) and Universal Robots' controller for the robot base.
 
 pub mod camera;
+pub mod checks;
 pub mod error;
 pub mod fit;
 pub mod frames;

@@ -38,7 +38,9 @@ pub struct SurfaceConfig {
     pub min_points: usize,
     /// Longest stretch along the path without inliers near it (metres).
     pub max_gap_m: f64,
-    /// How far an end of the path may lie beyond the data (metres).
+    /// How far an end of the path may lie beyond the data (metres). With the edge checks on
+    /// (`edge_margin_m > 0`) an end must also have the back [`END_MARGIN_M`] beyond it, so an
+    /// end beyond the data is refused either way ([`Error::EndAtEdge`] within this distance).
     pub max_extrapolation_m: f64,
     /// The back must hold inliers at least this far across the path on both sides (metres;
     /// 0 turns the check off, and the one of the ends, [`END_MARGIN_M`]): nearer the body's

@@ -29,11 +29,13 @@ pub(super) struct Stations<'a> {
 
 /// Refuses a fit that does not cover the path, with the reason; else the longest stretch of
 /// the path without inliers near it (metres). `has_depth(k)`: lattice sample `k` holds depth
-/// (of any region); `weight[k]`: its pixel's weight in the fit; `vetoed[k]`: the self-filter's
+/// (of any region), `outside(k)`: it lies outside the image; `weight[k]`: its pixel's weight in the fit; `vetoed[k]`: the self-filter's
 /// veto (empty without one); `total`: the lattice's samples (reported when none is an inlier).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn check(
     st: &Stations<'_>,
     has_depth: &dyn Fn(usize) -> bool,
+    outside: &dyn Fn(usize) -> bool,
     weight: &[f64],
     vetoed: &[bool],
     config: &SurfaceConfig,
@@ -118,7 +120,7 @@ pub(super) fn check(
     if max_gap_m > config.max_gap_m {
         return Err(arm_gap(max_gap_m, stations));
     }
-    match end_check(st, &covered, weight, vetoed, config) {
+    match end_check(st, &covered, weight, vetoed, outside, config) {
         Some(e) => Err(e),
         None => match edge_check(st, weight, vetoed, config) {
             Some(e) => Err(e),
@@ -131,50 +133,72 @@ pub(super) fn check(
 /// when `edge_margin_m > 0`): the default pad radius, over which the tool's normal at the end
 /// is averaged. At an end on the body's silhouette that disc reaches past the data onto the
 /// extrapolated surface, where the back is seen at a grazing angle: 30 cm strokes across
-/// narrow upper backs, whose ends lay 2–4 mm inside the silhouette, ended 1.0° off the mesh's
-/// normal on exact depth and 1.9–2.4° on 8 frames (README, "An end at the body's edge").
+/// narrow upper backs, whose ends lay 2–5 mm inside the silhouette, ended 0.9–1.1° off the
+/// mesh's normal on exact depth and 1.9–2.4° on 8 frames (README, "An end on the body's
+/// edge").
 pub const END_MARGIN_M: f64 = 0.005;
 
 /// Beyond each end of the path the back must go on for [`END_MARGIN_M`]: the stations
 /// `covered` (an inlier in the inner half of the band) must run on unbroken that far past the
 /// end, as far as the lattice's margin reaches (a margin set shorter is judged over its
-/// length). Else [`Error::EndAtEdge`] (or [`Error::ArmInView`] when the self-filter's veto
-/// explains the stations left uncovered). Off with the side check (`edge_margin_m = 0`).
+/// length; `margin_m = 0` leaves nothing to judge). An end within a hole whose far side is
+/// covered passes (the fit spans the hole, as [`Error::Extrapolation`]'s check allows); an end
+/// past the data, within `max_extrapolation_m`, does not. Else [`Error::EndAtEdge`] (naming
+/// the image's border when the stations missing lie mostly outside the image, `outside(k)`
+/// for lattice sample `k`), or [`Error::ArmInView`] when the self-filter's veto explains
+/// them. Off with the side check (`edge_margin_m = 0`).
 fn end_check(
     st: &Stations<'_>,
     covered: &[bool],
     weight: &[f64],
     vetoed: &[bool],
+    outside: &dyn Fn(usize) -> bool,
     config: &SurfaceConfig,
 ) -> Option<Error> {
     if config.edge_margin_m <= 0.0 {
         return None;
     }
+    let (i0, i1) = (st.i0, st.i1);
     let reach = (END_MARGIN_M / st.m_per_station).ceil() as usize;
-    let path_m = (st.i1 - st.i0) as f64 * st.m_per_station;
-    let ends: [(&'static str, Vec<usize>, f64); 2] = [
+    let path_m = (i1 - i0) as f64 * st.m_per_station;
+    // Per end: the path's stations from the end inwards, and the stations past it outwards
+    // (nearest first).
+    let ends: [(&'static str, f64, Vec<usize>, Vec<usize>); 2] = [
         (
             "start",
-            (st.i0.saturating_sub(reach)..st.i0).rev().collect(),
             0.0,
+            (i0..=i1).collect(),
+            (i0.saturating_sub(reach)..i0).rev().collect(),
         ),
         (
             "end",
-            (st.i1 + 1..(st.i1 + 1 + reach).min(st.ni)).collect(),
             path_m,
+            (i0..=i1).rev().collect(),
+            (i1 + 1..(i1 + 1 + reach).min(st.ni)).collect(),
         ),
     ];
-    for (which, beyond, at_m) in ends {
-        let run = beyond.iter().take_while(|&&i| covered[i]).count();
-        if run == beyond.len() {
+    let near = |jj: usize| lattice_near(jj, st.half);
+    for (which, at_m, inward, outward) in ends {
+        let run = outward.iter().take_while(|&&i| covered[i]).count();
+        if run == outward.len() {
             continue;
         }
-        let beyond_m = run as f64 * st.m_per_station;
-        let (a, b) = (beyond[run], beyond[beyond.len() - 1]);
-        let uncovered = a.min(b)..a.max(b) + 1;
-        if let Some(share) = arm_share(vetoed, weight, st.nj, uncovered, &|jj| {
-            lattice_near(jj, st.half)
-        }) {
+        // An end past the data: the stations from it inwards to the first covered one.
+        let short = inward.iter().take_while(|&&i| !covered[i]).count();
+        let past_data = run == 0 && short > 0;
+        let beyond_m = if past_data {
+            -(short as f64) * st.m_per_station
+        } else {
+            run as f64 * st.m_per_station
+        };
+        let missing: Vec<usize> = outward[run..]
+            .iter()
+            .chain(&inward[..if past_data { short } else { 0 }])
+            .copied()
+            .collect();
+        let (lo, hi) = (missing.iter().min()?, missing.iter().max()?);
+        let stations = *lo..*hi + 1;
+        if let Some(share) = arm_share(vetoed, weight, st.nj, stations.clone(), &near) {
             return Some(Error::ArmInView {
                 at_m,
                 length_m: END_MARGIN_M - beyond_m,
@@ -182,10 +206,22 @@ fn end_check(
                 share_pct: 100.0 * share,
             });
         }
+        let (mut n, mut out) = (0usize, 0usize);
+        for i in stations {
+            for jj in (0..st.nj).filter(|&jj| near(jj)) {
+                n += 1;
+                out += outside(i * st.nj + jj) as usize;
+            }
+        }
         return Some(Error::EndAtEdge {
             which,
             beyond_m,
             end_margin_m: END_MARGIN_M,
+            edge: if 2 * out > n {
+                "the image's border"
+            } else {
+                "the back's edge"
+            },
         });
     }
     None
@@ -310,8 +346,8 @@ mod tests {
     use crate::surface_stroke::{plan_surface_stroke, SurfacePlanConfig};
 
     /// A flat back at 0.6 m above image row `edge`, the wall 1 m behind it below; a vertical
-    /// path down column 212 from row 30 to `mm` millimetres (on the back) above the edge, and
-    /// the pixel per millimetre.
+    /// path down column 212 from row 30 to `mm` millimetres (on the back) above the edge
+    /// (below it when negative).
     fn back_above(edge: usize, mm: f64) -> (Intrinsics, Array2<f32>, [[f64; 2]; 2]) {
         let k = Intrinsics::new(424, 240, 213.0, 213.0, 211.5, 119.5).unwrap();
         let d = Array2::from_shape_fn(
@@ -367,6 +403,42 @@ mod tests {
                 plan_surface_stroke(&view, &k, &path, &off, None).unwrap();
             }
         }
+    }
+
+    #[test]
+    fn an_end_past_the_back_or_at_the_images_border_is_named_so() {
+        let cfg = SurfacePlanConfig::default();
+        // 6 mm past the back's edge: within `max_extrapolation_m`, but no back beyond it.
+        let (k, d, path) = back_above(200, -6.0);
+        let view = DepthView::Metres(d.view());
+        let err = plan_surface_stroke(&view, &k, &path, &cfg, None).unwrap_err();
+        match err {
+            Error::EndAtEdge {
+                which: "end",
+                beyond_m,
+                edge: "the back's edge",
+                ..
+            } => assert!((beyond_m + 0.006).abs() < 0.002, "{err}"),
+            _ => panic!("{err}"),
+        }
+        assert!(err.to_string().contains("m past the back's edge"), "{err}");
+        // The back filling the view, the path ending on the image's bottom row.
+        let d = Array2::from_elem((k.height, k.width), 0.6f32);
+        let view = DepthView::Metres(d.view());
+        let path = [[212.0, 30.0], [212.0, k.height as f64 - 1.0]];
+        let err = plan_surface_stroke(&view, &k, &path, &cfg, None).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                Error::EndAtEdge {
+                    which: "end",
+                    edge: "the image's border",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        assert!(err.to_string().contains("on the image's border"), "{err}");
     }
 
     #[test]

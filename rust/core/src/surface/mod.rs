@@ -411,8 +411,16 @@ impl Surface {
             stride_px: stride,
         };
         let has_depth = |k: usize| !local[k][2].is_nan();
-        let max_gap_m =
-            coverage::check(&stations, &has_depth, lw, &lattice.vetoed, &config, total)?;
+        let outside = |k: usize| lattice.pixel[k] == band::NO_PIXEL;
+        let max_gap_m = coverage::check(
+            &stations,
+            &has_depth,
+            &outside,
+            lw,
+            &lattice.vetoed,
+            &config,
+            total,
+        )?;
         let mut field = field;
         // Detail, as the local penalty, only where the penalty's bias rather than the noise sets
         // the error: averaged frames. A single frame's residual pattern is mostly its noise (on
