@@ -207,11 +207,9 @@ fn end_check(
             });
         }
         let (mut n, mut out) = (0usize, 0usize);
-        for i in stations {
-            for jj in (0..st.nj).filter(|&jj| near(jj)) {
-                n += 1;
-                out += outside(i * st.nj + jj) as usize;
-            }
+        for k in samples(st.nj, stations, &near) {
+            n += 1;
+            out += outside(k) as usize;
         }
         return Some(Error::EndAtEdge {
             which,
@@ -319,16 +317,22 @@ fn arm_share(
         return None;
     }
     let (mut unsupported, mut arm) = (0usize, 0usize);
-    for i in stations {
-        for jj in (0..nj).filter(|&jj| cols(jj)) {
-            let k = i * nj + jj;
-            if k < weight.len() && weight[k] <= 0.0 {
-                unsupported += 1;
-                arm += vetoed[k] as usize;
-            }
+    for k in samples(nj, stations, cols) {
+        if k < weight.len() && weight[k] <= 0.0 {
+            unsupported += 1;
+            arm += vetoed[k] as usize;
         }
     }
     (unsupported > 0 && 2 * arm >= unsupported).then(|| arm as f64 / unsupported as f64)
+}
+
+/// The lattice samples `k = i·nj + jj` of `stations` × the columns `jj` that `cols` picks.
+fn samples<'a>(
+    nj: usize,
+    stations: Range<usize>,
+    cols: &'a dyn Fn(usize) -> bool,
+) -> impl Iterator<Item = usize> + 'a {
+    stations.flat_map(move |i| (0..nj).filter(|&jj| cols(jj)).map(move |jj| i * nj + jj))
 }
 
 /// Whether lattice column `jj` (of `2·half + 1`) lies in the inner half of the band.
