@@ -254,7 +254,7 @@ pub fn check_pixel_bend(
     // The turn beyond its noise, per metre.
     let worst = worst_stretch(&arcs, |i, j, window| {
         let (si, sj) = (normals[i].1, normals[j].1);
-        (turn(i, j) - FOLD_SIGMAS * (si * si + sj * sj).sqrt()) / window
+        (turn(i, j) - FOLD_SIGMAS * combined(si, sj)) / window
     });
     match worst {
         Some((excess, i, j, window)) if excess * min_radius_m > 1.0 => Err(Error::TightBend {
@@ -313,14 +313,21 @@ pub fn crease_beside(
     let (l, r) = beside(REST_OFFSET_M)?;
     let outward = if n.dot(p) < 0.0 { n } else { -n };
     let tilt = outward.angle(&(l.0 + r.0));
-    let excess = tilt - FOLD_SIGMAS * 0.5 * (l.1 * l.1 + r.1 * r.1).sqrt();
+    let excess = tilt - FOLD_SIGMAS * 0.5 * combined(l.1, r.1);
     if excess <= MAX_REST_TILT_RAD {
         return None;
     }
     let (l, r) = beside(0.5 * BEND_WINDOW_M)?;
     let turn = l.0.angle(&r.0);
-    let bend = (turn - FOLD_SIGMAS * (l.1 * l.1 + r.1 * r.1).sqrt()) / BEND_WINDOW_M;
+    let bend = (turn - FOLD_SIGMAS * combined(l.1, r.1)) / BEND_WINDOW_M;
     (bend * min_radius_m > 1.0).then_some((excess, tilt, turn))
+}
+
+/// The standard error of the difference (or, halved, of the mean) of two normals whose own
+/// standard errors are `a` and `b` (radians): `√(a² + b²)`.
+#[inline]
+fn combined(a: f64, b: f64) -> f64 {
+    (a * a + b * b).sqrt()
 }
 
 #[cfg(test)]
