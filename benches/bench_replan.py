@@ -225,7 +225,10 @@ def main() -> None:
     for depth, _, _, _ in recorded[: len(recorded) // 2]:
         with _priority(rt):
             t0 = time.perf_counter()
-            try:  # lenient: the arm hides much of the line, which is why the replanner exists
+            # Lenient on gaps and on how far an end lies past the data (the arm hides much of
+            # the line, which is why the replanner exists); the surface's edge checks stay on,
+            # as in the replanner, so an end on the back's edge is still refused and skipped.
+            try:
                 plan_stroke(
                     depth,
                     rp.intrinsics,

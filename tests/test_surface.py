@@ -165,6 +165,21 @@ def test_gaps_paths_off_the_back_and_too_little_data_are_refused(noisy):
         plan_stroke(np.zeros_like(noisy), K, start, end)
 
 
+def test_an_end_needs_the_back_on_past_it_for_the_pads_radius_and_a_hole_is_named(noisy):
+    start, end = _pixel(0.0, -0.1), _pixel(0.0, 0.24)  # ends 1.8 cm above the back's edge
+    plan_stroke(noisy, K, start, end)  # the default 5 mm pad rests on the back
+    with pytest.raises(FitError, match=r"on the back's edge.*0\.02 m past each end"):
+        plan_stroke(noisy, K, start, end, pad_radius_m=0.02)
+    plan_stroke(noisy, K, start, _pixel(0.0, 0.2), pad_radius_m=0.02)
+    # A hole across the image from 3 to 10 mm past a mid-back end, the back seen beyond it.
+    end = _pixel(0.0, 0.1)
+    holed = noisy.copy()
+    holed[int(np.ceil(_pixel(0.0, 0.103)[1])) : int(_pixel(0.0, 0.11)[1]) + 1, :] = 0
+    with pytest.raises(FitError, match=r"end lies 0\.00\d m before a hole in the depth"):
+        plan_stroke(holed, K, start, end)
+    plan_stroke(noisy, K, start, end)
+
+
 def _groove(depth_m: float, half_width_m: float) -> np.ndarray:
     """A flat back at 0.6 m with a groove across the rows at the image centre (a skin fold
     seen from behind), float metres."""

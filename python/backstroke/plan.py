@@ -147,8 +147,9 @@ def plan_stroke(
     folds across the path that tightly and, a centimetre to either side, lies more than 6° off
     the tool's normal (a fold parallel to the path the pad would rest across; checked while
     ``min_bend_radius_m`` > 0), and one that runs nearer than ``edge_margin_m`` to the back's
-    edge on either side (the pad would overhang it) or ends on it (the back seen for less than
-    the pad's 5 mm radius beyond an end; checked while ``edge_margin_m`` > 0), and a frame
+    edge on either side (the pad would overhang it) or ends on it or before a hole (the back
+    seen, unbroken, for less than the pad's radius beyond an end: ``pad_radius_m``, and 5 mm
+    at least; checked while ``edge_margin_m`` > 0), and a frame
     whose fit leaves a residual scale above ``max_noise_m`` (far noisier than a depth camera).
     ``"cubic"`` follows the robust cubic fit of the profile (the paper); ``"linear"`` is the
     straight chord between the same end points at one orientation (``lateral`` and ``band_px``
@@ -156,7 +157,7 @@ def plan_stroke(
     coordinate (the paper's x) constant; ``"in_plane"`` keeps the waypoints on the stroke plane
     through the camera centre. ``max_gap_m`` bounds a stretch without data along the path,
     ``max_extrapolation_m`` how far an end pixel may lie beyond the data (for the surface, with
-    ``edge_margin_m`` > 0, the back must also go on 5 mm past each end); ``min_points``
+    ``edge_margin_m`` > 0, the back must also go on past each end as above); ``min_points``
     (default 20 samples for a profile, 50 for a surface) the data needed. ``T_robot_camera``
     (4×4), when given, expresses ``positions``/``poses``/``normals`` in the robot base frame.
     ``self_filter`` (the arm at its measured configuration) drops depth pixels on the arm

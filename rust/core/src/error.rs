@@ -259,9 +259,10 @@ pub enum Error {
         /// The image direction of the missing side: `left`, `right`, `top` or `bottom`.
         towards: &'static str,
     },
-    /// An end of the path lies on the back's edge (or the image's border), or past it: inlier
-    /// depth goes on beyond it, unbroken, for less than `end_margin_m`, the default pad radius
-    /// the tool's normal there is averaged over.
+    /// An end of the path lies on the back's edge (or the image's border, or before a hole in
+    /// the depth), or past it: inlier depth goes on beyond it, unbroken, for less than
+    /// `end_margin_m`, the pad's radius (by default at least 5 mm) the tool's normal there is
+    /// averaged over.
     #[error("{}", end_at_edge(.which, *.beyond_m, *.end_margin_m, .edge))]
     EndAtEdge {
         /// `start` or `end`.
@@ -271,7 +272,8 @@ pub enum Error {
         beyond_m: f64,
         /// The support required beyond each end (metres).
         end_margin_m: f64,
-        /// What ends the data there: `the back's edge` or `the image's border`.
+        /// What ends the data there: `the back's edge`, `the image's border` or
+        /// `a hole in the depth` (the back seen again within `end_margin_m`).
         edge: &'static str,
     },
     /// The arm itself hides the back around the path from the camera: the band's pixels there
@@ -528,6 +530,19 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 /// [`Error::EndAtEdge`]'s message.
 fn end_at_edge(which: &str, beyond_m: f64, end_margin_m: f64, edge: &str) -> String {
+    let margin = format!(
+        "the back must go on {end_margin_m} m past each end: the pad's radius, by default at least 0.005 m"
+    );
+    if edge == HOLE {
+        let place = if beyond_m > 0.0 {
+            format!("{beyond_m:.3} m before a hole in the depth")
+        } else {
+            "in a hole in the depth".to_string()
+        };
+        return format!(
+            "the stroke's {which} lies {place} (the back is seen again beyond the hole; {margin}): the tool's normal there would rest on the fit across the hole — move the {which} pixel off the hole, or average more frames to fill it"
+        );
+    }
     let place = if beyond_m > 0.0 {
         format!("on {edge}: the back goes on only {beyond_m:.3} m beyond it")
     } else if beyond_m < 0.0 {
@@ -536,9 +551,12 @@ fn end_at_edge(which: &str, beyond_m: f64, end_margin_m: f64, edge: &str) -> Str
         format!("on {edge}")
     };
     format!(
-        "the stroke's {which} lies {place} (no unbroken inlier depth farther out; the back must go on {end_margin_m} m past each end, the default pad radius): the tool's normal there would reach past what the camera sees — move the {which} pixel farther onto the back"
+        "the stroke's {which} lies {place} (no unbroken inlier depth farther out; {margin}): the tool's normal there would reach past what the camera sees — move the {which} pixel farther onto the back"
     )
 }
+
+/// [`Error::EndAtEdge`]'s `edge` for a hole in the depth just past an end.
+pub(crate) const HOLE: &str = "a hole in the depth";
 
 pub use crate::checks::{coordinates, joint_angles, within, MAX_ANGLE_RAD, MAX_COORDINATE_M};
 pub(crate) use crate::checks::{non_negative, positive};

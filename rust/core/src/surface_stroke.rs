@@ -28,7 +28,9 @@ pub struct SurfacePlanConfig {
     pub surface: SurfaceConfig,
     /// Waypoint spacing along the path on the surface (metres of arc length).
     pub step_m: f64,
-    /// Radius of the disc over which the tool's normal is averaged (metres; the pad's).
+    /// Radius of the disc over which the tool's normal is averaged (metres; the pad's). The
+    /// back must go on at least this far past each end of the path (it raises
+    /// [`SurfaceConfig::end_margin_m`] for the fit).
     pub pad_radius_m: f64,
     /// How far the tool is placed inside the surface along the inward normal (metres).
     pub press_depth_m: f64,
@@ -124,7 +126,9 @@ pub fn plan_surface_stroke(
     config: &SurfacePlanConfig,
     keep: Option<PointFilter<'_>>,
 ) -> Result<SurfacePlan> {
-    let config = config.validated()?;
+    let mut config = config.validated()?;
+    // The disc the tool's normal is averaged over must rest on the back past each end.
+    config.surface.end_margin_m = config.surface.end_margin_m.max(config.pad_radius_m);
     depth.validate()?;
     let surface = Surface::fit(depth, intrinsics, pixels, &config.surface, keep)?;
     let plan = plan_on_surface(surface, intrinsics, pixels, &config)?;

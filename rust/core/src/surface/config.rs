@@ -1,9 +1,10 @@
 //! How a surface is fitted: [`SurfaceConfig`], its documented defaults and its checks.
 
+use super::END_MARGIN_M;
 #[cfg(doc)]
 use super::{
-    detail, noise_scaled_penalty, penalty, END_MARGIN_M, LOCAL_PENALTY_MAX_SCALE_M,
-    PENALTY_MIN_SCALE_M, STAIRCASE_SCALE_QUANTA,
+    detail, noise_scaled_penalty, penalty, LOCAL_PENALTY_MAX_SCALE_M, PENALTY_MIN_SCALE_M,
+    STAIRCASE_SCALE_QUANTA,
 };
 use crate::camera::DepthRange;
 use crate::error::{non_negative, positive, Error, Result};
@@ -39,11 +40,16 @@ pub struct SurfaceConfig {
     /// Longest stretch along the path without inliers near it (metres).
     pub max_gap_m: f64,
     /// How far an end of the path may lie beyond the data (metres). With the edge checks on
-    /// (`edge_margin_m > 0`) an end must also have the back [`END_MARGIN_M`] beyond it, so an
+    /// (`edge_margin_m > 0`) an end must also have the back `end_margin_m` beyond it, so an
     /// end beyond the data is refused either way ([`Error::EndAtEdge`] within this distance).
     pub max_extrapolation_m: f64,
+    /// How far the back must go on, unbroken, beyond each end of the path (metres; checked
+    /// while `edge_margin_m > 0`): the disc the tool's normal is averaged over must rest on
+    /// what the camera sees. Default [`END_MARGIN_M`], the default pad radius; a stroke plan
+    /// raises it to its `pad_radius_m` when the pad is wider.
+    pub end_margin_m: f64,
     /// The back must hold inliers at least this far across the path on both sides (metres;
-    /// 0 turns the check off, and the one of the ends, [`END_MARGIN_M`]): nearer the body's
+    /// 0 turns the check off, and the one of the ends, `end_margin_m`): nearer the body's
     /// edge the pad overhangs it and the flank, seen at grazing incidence, gives no
     /// trustworthy normal.
     pub edge_margin_m: f64,
@@ -85,6 +91,7 @@ impl Default for SurfaceConfig {
             min_points: 50,
             max_gap_m: 0.03,
             max_extrapolation_m: 0.01,
+            end_margin_m: END_MARGIN_M,
             edge_margin_m: 0.015,
             max_noise_m: 0.005,
             detail_threshold: DEFAULT_DETAIL_THRESHOLD,
@@ -155,6 +162,13 @@ impl SurfaceConfig {
         }
         positive("max_gap_m", self.max_gap_m)?;
         non_negative("max_extrapolation_m", self.max_extrapolation_m)?;
+        in_range(
+            "end_margin_m",
+            self.end_margin_m,
+            0.0,
+            0.1,
+            "must lie in [0, 0.1] m",
+        )?;
         in_range(
             "edge_margin_m",
             self.edge_margin_m,

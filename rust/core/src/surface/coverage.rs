@@ -1,7 +1,7 @@
 //! Whether a fit covers its path well enough to be followed: depth and inliers all along the
 //! path (no gap longer than `max_gap_m`), neither end beyond the data (`max_extrapolation_m`),
-//! inliers at `edge_margin_m` or more to both sides of the path and at [`END_MARGIN_M`] beyond
-//! both its ends (not the body's edge). A gap the self-filter's veto explains is named as the arm in the
+//! inliers at `edge_margin_m` or more to both sides of the path and at `end_margin_m` beyond
+//! both its ends (not the body's edge, nor a hole). A gap the self-filter's veto explains is named as the arm in the
 //! camera's view.
 
 use std::ops::Range;
@@ -129,8 +129,8 @@ pub(super) fn check(
     }
 }
 
-/// How far the back must go on beyond each end of the path (metres; with the side check, on
-/// when `edge_margin_m > 0`): the default pad radius, over which the tool's normal at the end
+/// [`SurfaceConfig::end_margin_m`]'s default: how far the back must go on beyond each end of
+/// the path (metres; with the side check, on when `edge_margin_m > 0`): the default pad radius, over which the tool's normal at the end
 /// is averaged. At an end on the body's silhouette that disc reaches past the data onto the
 /// extrapolated surface, where the back is seen at a grazing angle: 30 cm strokes across
 /// narrow upper backs, whose ends lay 2–5 mm inside the silhouette, ended 0.9–1.1° off the
@@ -138,14 +138,14 @@ pub(super) fn check(
 /// edge").
 pub const END_MARGIN_M: f64 = 0.005;
 
-/// Beyond each end of the path the back must go on for [`END_MARGIN_M`]: the stations
+/// Beyond each end of the path the back must go on for `end_margin_m`: the stations
 /// `covered` (an inlier in the inner half of the band) must run on unbroken that far past the
 /// end, as far as the lattice's margin reaches (a margin set shorter is judged over its
 /// length; `margin_m = 0` leaves nothing to judge). An end within a hole whose far side is
 /// covered passes (the fit spans the hole, as [`Error::Extrapolation`]'s check allows); an end
 /// past the data, within `max_extrapolation_m`, does not. Else [`Error::EndAtEdge`] (naming
 /// the image's border when the stations missing lie mostly outside the image, `outside(k)`
-/// for lattice sample `k`), or [`Error::ArmInView`] when the self-filter's veto explains
+/// for lattice sample `k`, and a hole when the back is seen again within the margin), or [`Error::ArmInView`] when the self-filter's veto explains
 /// them. Off with the side check (`edge_margin_m = 0`).
 fn end_check(
     st: &Stations<'_>,
@@ -159,26 +159,24 @@ fn end_check(
         return None;
     }
     let (i0, i1) = (st.i0, st.i1);
-    let reach = (END_MARGIN_M / st.m_per_station).ceil() as usize;
+    // Judged as far as the lattice's margin reaches, and said so.
+    let end_margin_m = config.end_margin_m.min(config.margin_m);
+    let reach = (end_margin_m / st.m_per_station).ceil() as usize;
     let path_m = (i1 - i0) as f64 * st.m_per_station;
     // Per end: the path's stations from the end inwards, and the stations past it outwards
-    // (nearest first).
+    // (nearest first), as far as the lattice reaches; the margin is the first `reach` of them.
     let ends: [(&'static str, f64, Vec<usize>, Vec<usize>); 2] = [
-        (
-            "start",
-            0.0,
-            (i0..=i1).collect(),
-            (i0.saturating_sub(reach)..i0).rev().collect(),
-        ),
+        ("start", 0.0, (i0..=i1).collect(), (0..i0).rev().collect()),
         (
             "end",
             path_m,
             (i0..=i1).rev().collect(),
-            (i1 + 1..(i1 + 1 + reach).min(st.ni)).collect(),
+            (i1 + 1..st.ni).collect(),
         ),
     ];
     let near = |jj: usize| lattice_near(jj, st.half);
-    for (which, at_m, inward, outward) in ends {
+    for (which, at_m, inward, beyond) in ends {
+        let outward = &beyond[..reach.min(beyond.len())];
         let run = outward.iter().take_while(|&&i| covered[i]).count();
         if run == outward.len() {
             continue;
@@ -201,7 +199,7 @@ fn end_check(
         if let Some(share) = arm_share(vetoed, weight, st.nj, stations.clone(), &near) {
             return Some(Error::ArmInView {
                 at_m,
-                length_m: END_MARGIN_M - beyond_m,
+                length_m: end_margin_m - beyond_m,
                 where_: format!("beyond the path's {which}"),
                 share_pct: 100.0 * share,
             });
@@ -211,12 +209,16 @@ fn end_check(
             n += 1;
             out += outside(k) as usize;
         }
+        // The back seen again past the missing stations, within the lattice: a hole.
+        let hole = beyond[run..].iter().any(|&i| covered[i]);
         return Some(Error::EndAtEdge {
             which,
             beyond_m,
-            end_margin_m: END_MARGIN_M,
+            end_margin_m,
             edge: if 2 * out > n {
                 "the image's border"
+            } else if hole {
+                crate::error::HOLE
             } else {
                 "the back's edge"
             },
@@ -443,6 +445,83 @@ mod tests {
             "{err}"
         );
         assert!(err.to_string().contains("on the image's border"), "{err}");
+    }
+
+    #[test]
+    fn a_wider_pad_asks_for_as_much_back_past_each_end() {
+        // 7 mm inside the edge: enough for the default 5 mm pad, not for a 12 mm one.
+        let (k, d, path) = back_above(200, 7.0);
+        let view = DepthView::Metres(d.view());
+        plan_surface_stroke(&view, &k, &path, &SurfacePlanConfig::default(), None).unwrap();
+        let wide = SurfacePlanConfig {
+            pad_radius_m: 0.012,
+            ..SurfacePlanConfig::default()
+        };
+        let err = plan_surface_stroke(&view, &k, &path, &wide, None).unwrap_err();
+        match err {
+            Error::EndAtEdge {
+                which: "end",
+                end_margin_m,
+                beyond_m,
+                ..
+            } => {
+                assert_eq!(end_margin_m, 0.012, "{err}");
+                assert!((beyond_m - 0.007).abs() < 0.002, "{err}");
+            }
+            _ => panic!("{err}"),
+        }
+        assert!(err.to_string().contains("0.012 m past each end"), "{err}");
+        // 15 mm inside, the wide pad rests on the back.
+        let (k, d, path) = back_above(200, 15.0);
+        let view = DepthView::Metres(d.view());
+        plan_surface_stroke(&view, &k, &path, &wide, None).unwrap();
+    }
+
+    #[test]
+    fn a_hole_at_an_end_is_named_a_hole_not_the_backs_edge() {
+        // The back fills the view; a hole across the image from `from_mm` to `to_mm` past the
+        // path's end (negative: before it), the back seen beyond.
+        let hole = |from_mm: f64, to_mm: f64| {
+            let (k, _, path) = back_above(200, 20.0);
+            let px_per_mm = k.fy / 0.6 / 1000.0;
+            let end_v = path[1][1];
+            let d = Array2::from_shape_fn((k.height, k.width), |(v, _)| {
+                let past_mm = (v as f64 - end_v) / px_per_mm;
+                if past_mm >= from_mm && past_mm <= to_mm {
+                    0.0f32
+                } else {
+                    0.6
+                }
+            });
+            let view = DepthView::Metres(d.view());
+            plan_surface_stroke(&view, &k, &path, &SurfacePlanConfig::default(), None)
+        };
+        let err = hole(-3.0, 6.0).unwrap_err();
+        match err {
+            Error::EndAtEdge {
+                which: "end",
+                edge: crate::error::HOLE,
+                beyond_m,
+                ..
+            } => assert!(beyond_m <= 0.0, "{err}"),
+            _ => panic!("{err}"),
+        }
+        assert!(
+            err.to_string().contains("lies in a hole in the depth"),
+            "{err}"
+        );
+        // The back 2 mm on past the end, then a 6 mm hole.
+        let err = hole(2.0, 8.0).unwrap_err();
+        assert!(
+            matches!(err, Error::EndAtEdge { edge: crate::error::HOLE, beyond_m, .. } if beyond_m > 0.0),
+            "{err}"
+        );
+        assert!(
+            err.to_string().contains("m before a hole in the depth"),
+            "{err}"
+        );
+        // A hole farther out than the pad's radius is not the end's concern.
+        hole(8.0, 10.0).unwrap();
     }
 
     #[test]
