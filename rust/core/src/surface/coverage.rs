@@ -471,10 +471,19 @@ mod tests {
             _ => panic!("{err}"),
         }
         assert!(err.to_string().contains("0.012 m past each end"), "{err}");
+        // With the lattice's margin shorter than the pad, the check judges (and names) the
+        // margin's length.
+        let mut short = wide;
+        short.surface.margin_m = 0.01;
+        match plan_surface_stroke(&view, &k, &path, &short, None).unwrap_err() {
+            Error::EndAtEdge { end_margin_m, .. } => assert_eq!(end_margin_m, 0.01),
+            err => panic!("{err}"),
+        }
         // 15 mm inside, the wide pad rests on the back.
         let (k, d, path) = back_above(200, 15.0);
         let view = DepthView::Metres(d.view());
         plan_surface_stroke(&view, &k, &path, &wide, None).unwrap();
+        plan_surface_stroke(&view, &k, &path, &short, None).unwrap();
     }
 
     #[test]
