@@ -100,6 +100,8 @@ class Case:
     """Per method: (N,) θ_error at each waypoint (degrees); NaN (1,) for a refused plan."""
     worst_at: dict[str, float] = field(default_factory=dict)
     """Per method: where along the stroke (0 start … 1 end) its largest error lies."""
+    refused: dict[str, str] = field(default_factory=dict)
+    """Per method whose plan was refused: the one-line reason."""
 
 
 def _angle_deg(a: F64, b: F64) -> F64:
@@ -165,17 +167,21 @@ def measure_frame(
     max_nn: int,
     pad_radius_m: float,
     global_penalty: bool = False,
+    refused: dict[str, str] | None = None,
 ) -> dict[str, F64]:
     """θ_error (deg) per waypoint of the surface plan on ``depth`` and, with ``peers``, of PCA
     normals, the local quadratic (both at the surface's waypoints) and the cubic; with
     ``global_penalty`` also of the surface with ``local_penalty=False`` (``surface_global``,
-    the rule before the local penalty)."""
+    the rule before the local penalty). A refused plan reads NaN (1,), and its reason goes
+    into ``refused`` (per method) when given."""
+    why = refused if refused is not None else {}
     k = placement.intrinsics
     start, end = placement.start_px, placement.end_px
     out: dict[str, F64] = {}
     try:
         surf = backstroke.plan_stroke(depth, k, start, end, pad_radius_m=pad_radius_m)
-    except backstroke.FitError:
+    except backstroke.FitError as e:
+        why["surface"] = str(e)
         return {"surface": np.full(1, np.nan)}
     out["surface"] = _errors(body, T, surf.waypoints_camera, surf.normals_camera)
     if global_penalty:
@@ -183,7 +189,8 @@ def measure_frame(
             glo = backstroke.plan_stroke(
                 depth, k, start, end, pad_radius_m=pad_radius_m, local_penalty=False
             )
-        except backstroke.FitError:
+        except backstroke.FitError as e:
+            why["surface_global"] = str(e)
             out["surface_global"] = np.full(1, np.nan)
         else:
             out["surface_global"] = _errors(body, T, glo.waypoints_camera, glo.normals_camera)
@@ -193,7 +200,8 @@ def measure_frame(
         cubic = backstroke.plan_stroke(
             depth, k, start, end, method="cubic", band_px=2, max_extrapolation_m=0.03
         )
-    except backstroke.FitError:
+    except backstroke.FitError as e:
+        why["cubic"] = str(e)
         out["cubic"] = np.full(1, np.nan)  # refused: counted, not hidden
     else:
         out["cubic"] = _errors(body, T, cubic.waypoints_camera, cubic.normals_camera)
@@ -281,6 +289,7 @@ def body_cases(
             "noise-free": exact,
         }
         for kind in kinds:
+            refused: dict[str, str] = {}
             errs = measure_frame(
                 depth_of[kind],
                 placement,
@@ -290,13 +299,14 @@ def body_cases(
                 max_nn=max_nn,
                 pad_radius_m=0.0 if kind == "noise-free" else pad_radius_m,
                 global_penalty=global_penalty,
+                refused=refused,
             )
             worst = {
                 m: float(np.argmax(e) / max(len(e) - 1, 1))
                 for m, e in errs.items()
                 if np.isfinite(e).all()
             }
-            cases.append(Case(name, sname, drop, kind, errs, worst))
+            cases.append(Case(name, sname, drop, kind, errs, worst, refused))
     return cases
 
 
@@ -317,6 +327,7 @@ def _worker(job: dict[str, Any]) -> list[dict[str, Any]]:
             "kind": c.kind,
             "errors_deg": {m: e.tolist() for m, e in c.errors_deg.items()},
             "worst_at": c.worst_at,
+            "refused": c.refused,
         }
         for c in cases
     ]
@@ -357,7 +368,15 @@ def run_isolated(
             for r in rows:
                 errs = {m: np.asarray(v, dtype=np.float64) for m, v in r["errors_deg"].items()}
                 cases.append(
-                    Case(r["body"], r["stroke"], r["drop_m"], r["kind"], errs, r["worst_at"])
+                    Case(
+                        r["body"],
+                        r["stroke"],
+                        r["drop_m"],
+                        r["kind"],
+                        errs,
+                        r["worst_at"],
+                        r.get("refused", {}),
+                    )
                 )
             if verbose:
                 took = time.perf_counter() - t0
@@ -508,9 +527,11 @@ def main() -> int:
         for d in draw_population(args.anny, args.anny_seed):
             specs.append((d.spec, f"anny{args.anny_seed}_{d.body_id}_{d.posture}"))
     specs += [(spec, spec) for spec in args.body]
+    drops_m = (0.0,) if args.drop == 0.0 else (0.0, args.drop)  # each camera once
     print(
         f"{len(specs)} bodies; load {os.getloadavg()[0]:.1f}; camera {args.distance:.2f} m, "
-        f"drop 0 and {args.drop:.2f} m; roll {args.roll_deg:g}°; subdivide {args.subdivide}; "
+        f"drop {' and '.join(f'{d:.2f}' for d in drops_m)} m; roll {args.roll_deg:g}°; "
+        f"subdivide {args.subdivide}; "
         f"N frames = {args.frames}",
         file=sys.stderr,
     )
@@ -518,7 +539,7 @@ def main() -> int:
         {
             "spec": spec,
             "name": name,
-            "drops_m": (0.0, args.drop),
+            "drops_m": drops_m,
             "distance_m": args.distance,
             "frames": args.frames,
             "seed": args.seed,
@@ -555,11 +576,32 @@ def main() -> int:
             if m in b
         ]
         print(f"  {b['body']:>44} {b['kind']:>10}: " + " | ".join(cells))
+    refusals = [
+        {
+            "body": c.body,
+            "stroke": c.stroke,
+            "drop_m": c.drop_m,
+            "kind": c.kind,
+            "method": m,
+            "reason": why,
+        }
+        for c in cases
+        for m, why in sorted(c.refused.items())
+    ]
+    for r in refusals:
+        print(
+            f"  refused: {r['body']} {r['stroke']} drop {r['drop_m']:.2f} {r['kind']} "
+            f"{r['method']}: {r['reason']}"
+        )
     for name, why in failed.items():
         print(f"FAILED {name}: {why}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"cells": rows, "bodies": bodies, "failed": failed}, f, indent=1)
+            json.dump(
+                {"cells": rows, "bodies": bodies, "refusals": refusals, "failed": failed},
+                f,
+                indent=1,
+            )
     return 1 if failed else 0
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+import types
 
 import numpy as np
 import pytest
@@ -395,6 +396,25 @@ def test_on_an_anny_back_beside_the_spine_the_surface_beats_pca_and_follows_the_
     # noise-free: the surface's own normal follows the mesh's (measured 0.11° / 0.28°)
     f = exact.errors_deg["surface"]
     assert f.mean() < 0.2 and f.max() < 0.5, (f.mean(), f.max())
+
+
+def test_the_accuracy_bench_keeps_the_reason_a_plan_was_refused():
+    # a refused plan is NaN in the tables; its one-line reason goes with the case
+    h = _harness()
+    placement = types.SimpleNamespace(intrinsics=K, start_px=(424.0, 150.0), end_px=(424.0, 300.0))
+    refused: dict[str, str] = {}
+    errs = h.measure_frame(
+        np.zeros((K.height, K.width), np.uint16),
+        placement,
+        None,
+        np.eye(4),
+        peers=True,
+        max_nn=30,
+        pad_radius_m=0.005,
+        refused=refused,
+    )
+    assert np.isnan(errs["surface"]).all()
+    assert "holds no depth at all" in refused["surface"], refused
 
 
 def test_the_accuracy_bench_caches_each_configuration_apart(tmp_path):
