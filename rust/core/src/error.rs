@@ -270,10 +270,11 @@ pub enum Error {
         /// How far inlier depth goes on, unbroken, beyond that end of the path (metres);
         /// negative: how far the end itself lies past the data.
         beyond_m: f64,
-        /// The support required beyond each end (metres).
+        /// The support required beyond each end (metres): `SurfaceConfig::end_margin_m`, as
+        /// far as the lattice's `margin_m` reaches.
         end_margin_m: f64,
-        /// What ends the data there: `the back's edge`, `the image's border` or
-        /// `a hole in the depth` (the back seen again within `end_margin_m`).
+        /// What ends the data there: [`END_AT_BACKS_EDGE`], [`END_AT_IMAGE_BORDER`] or
+        /// [`END_AT_HOLE`] (no depth there, the back seen again close beyond it).
         edge: &'static str,
     },
     /// The arm itself hides the back around the path from the camera: the band's pixels there
@@ -531,11 +532,14 @@ pub type Result<T> = std::result::Result<T, Error>;
 /// [`Error::EndAtEdge`]'s message.
 fn end_at_edge(which: &str, beyond_m: f64, end_margin_m: f64, edge: &str) -> String {
     let margin = format!(
-        "the back must go on {end_margin_m} m past each end: the pad's radius, by default at least 0.005 m"
+        "the back must go on {end_margin_m} m past each end: the pad's radius, and {} m at least by default",
+        crate::surface::END_MARGIN_M
     );
-    if edge == HOLE {
+    if edge == END_AT_HOLE {
         let place = if beyond_m > 0.0 {
             format!("{beyond_m:.3} m before a hole in the depth")
+        } else if beyond_m == 0.0 {
+            "at the edge of a hole in the depth".to_string()
         } else {
             "in a hole in the depth".to_string()
         };
@@ -555,8 +559,13 @@ fn end_at_edge(which: &str, beyond_m: f64, end_margin_m: f64, edge: &str) -> Str
     )
 }
 
-/// [`Error::EndAtEdge`]'s `edge` for a hole in the depth just past an end.
-pub(crate) const HOLE: &str = "a hole in the depth";
+/// [`Error::EndAtEdge`]'s `edge` where the back itself ends.
+pub const END_AT_BACKS_EDGE: &str = "the back's edge";
+/// [`Error::EndAtEdge`]'s `edge` where the image ends.
+pub const END_AT_IMAGE_BORDER: &str = "the image's border";
+/// [`Error::EndAtEdge`]'s `edge` for a hole in the depth just past an end (no depth at all,
+/// the back seen again close beyond it).
+pub const END_AT_HOLE: &str = "a hole in the depth";
 
 pub use crate::checks::{coordinates, joint_angles, within, MAX_ANGLE_RAD, MAX_COORDINATE_M};
 pub(crate) use crate::checks::{non_negative, positive};

@@ -30,7 +30,8 @@ pub struct SurfacePlanConfig {
     pub step_m: f64,
     /// Radius of the disc over which the tool's normal is averaged (metres; the pad's). The
     /// back must go on at least this far past each end of the path (it raises
-    /// [`SurfaceConfig::end_margin_m`] for the fit).
+    /// [`SurfaceConfig::end_margin_m`] for the fit); with the edge checks on it may not exceed
+    /// the fit's `margin_m`, over which that is judged.
     pub pad_radius_m: f64,
     /// How far the tool is placed inside the surface along the inward normal (metres).
     pub press_depth_m: f64,
@@ -85,6 +86,18 @@ impl SurfacePlanConfig {
             });
         }
         self.surface.validated()?;
+        // The back past each end is judged over the lattice's margin: a pad wider than it
+        // would be judged over less than its radius.
+        let judged = self.surface.edge_margin_m > 0.0 && self.surface.margin_m > 0.0;
+        if judged && self.pad_radius_m > self.surface.margin_m {
+            return Err(Error::InvalidParameter {
+                name: "pad_radius_m",
+                value: self.pad_radius_m,
+                reason: "must not exceed margin_m while the edge checks are on (the back past \
+                         each end is judged over the margin, for the pad's radius): raise \
+                         margin_m, or turn the edge checks off",
+            });
+        }
         Ok(self)
     }
 }

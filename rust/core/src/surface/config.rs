@@ -41,12 +41,14 @@ pub struct SurfaceConfig {
     pub max_gap_m: f64,
     /// How far an end of the path may lie beyond the data (metres). With the edge checks on
     /// (`edge_margin_m > 0`) an end must also have the back `end_margin_m` beyond it, so an
-    /// end beyond the data is refused either way ([`Error::EndAtEdge`] within this distance).
+    /// end beyond the data is refused either way while `end_margin_m > 0`
+    /// ([`Error::EndAtEdge`] within this distance).
     pub max_extrapolation_m: f64,
     /// How far the back must go on, unbroken, beyond each end of the path (metres; checked
     /// while `edge_margin_m > 0`): the disc the tool's normal is averaged over must rest on
     /// what the camera sees. Default [`END_MARGIN_M`], the default pad radius; a stroke plan
-    /// raises it to its `pad_radius_m` when the pad is wider.
+    /// raises it to its `pad_radius_m` when the pad is wider. Judged as far as the lattice's
+    /// `margin_m` reaches; 0 turns the end check off.
     pub end_margin_m: f64,
     /// The back must hold inliers at least this far across the path on both sides (metres;
     /// 0 turns the check off, and the one of the ends, `end_margin_m`): nearer the body's

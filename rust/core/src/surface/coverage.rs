@@ -1,12 +1,12 @@
 //! Whether a fit covers its path well enough to be followed: depth and inliers all along the
 //! path (no gap longer than `max_gap_m`), neither end beyond the data (`max_extrapolation_m`),
 //! inliers at `edge_margin_m` or more to both sides of the path and at `end_margin_m` beyond
-//! both its ends (not the body's edge, nor a hole). A gap the self-filter's veto explains is named as the arm in the
-//! camera's view.
+//! both its ends (not the body's edge, nor a hole). A gap the self-filter's veto explains is
+//! named as the arm in the camera's view.
 
 use std::ops::Range;
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, END_AT_BACKS_EDGE, END_AT_HOLE, END_AT_IMAGE_BORDER};
 
 use super::curve::ImageCurve;
 use super::SurfaceConfig;
@@ -120,7 +120,7 @@ pub(super) fn check(
     if max_gap_m > config.max_gap_m {
         return Err(arm_gap(max_gap_m, stations));
     }
-    match end_check(st, &covered, weight, vetoed, outside, config) {
+    match end_check(st, &covered, weight, vetoed, has_depth, outside, config) {
         Some(e) => Err(e),
         None => match edge_check(st, weight, vetoed, config) {
             Some(e) => Err(e),
@@ -130,7 +130,8 @@ pub(super) fn check(
 }
 
 /// [`SurfaceConfig::end_margin_m`]'s default: how far the back must go on beyond each end of
-/// the path (metres; with the side check, on when `edge_margin_m > 0`): the default pad radius, over which the tool's normal at the end
+/// the path (metres; with the side check, on when `edge_margin_m > 0`): the default pad
+/// radius, over which the tool's normal at the end
 /// is averaged. At an end on the body's silhouette that disc reaches past the data onto the
 /// extrapolated surface, where the back is seen at a grazing angle: 30 cm strokes across
 /// narrow upper backs, whose ends lay 2–5 mm inside the silhouette, ended 0.9–1.1° off the
@@ -141,17 +142,20 @@ pub const END_MARGIN_M: f64 = 0.005;
 /// Beyond each end of the path the back must go on for `end_margin_m`: the stations
 /// `covered` (an inlier in the inner half of the band) must run on unbroken that far past the
 /// end, as far as the lattice's margin reaches (a margin set shorter is judged over its
-/// length; `margin_m = 0` leaves nothing to judge). An end within a hole whose far side is
-/// covered passes (the fit spans the hole, as [`Error::Extrapolation`]'s check allows); an end
-/// past the data, within `max_extrapolation_m`, does not. Else [`Error::EndAtEdge`] (naming
-/// the image's border when the stations missing lie mostly outside the image, `outside(k)`
-/// for lattice sample `k`, and a hole when the back is seen again within the margin), or [`Error::ArmInView`] when the self-filter's veto explains
-/// them. Off with the side check (`edge_margin_m = 0`).
+/// length; `margin_m = 0` or `end_margin_m = 0` leaves nothing to judge). An end within a hole
+/// in the path whose far side, the end's, is covered for the margin passes (the fit spans the
+/// hole, as [`Error::Extrapolation`]'s check allows); an end past the data, within
+/// `max_extrapolation_m`, does not. Else [`Error::EndAtEdge`] naming what ends the data: the
+/// image's border when the stations missing lie mostly outside the image (`outside(k)` for
+/// lattice sample `k`); a hole when they mostly hold no depth at all (`has_depth(k)`) and the
+/// back is seen again within twice the margin; else the back's edge. Or [`Error::ArmInView`]
+/// when the self-filter's veto explains them. Off with the side check (`edge_margin_m = 0`).
 fn end_check(
     st: &Stations<'_>,
     covered: &[bool],
     weight: &[f64],
     vetoed: &[bool],
+    has_depth: &dyn Fn(usize) -> bool,
     outside: &dyn Fn(usize) -> bool,
     config: &SurfaceConfig,
 ) -> Option<Error> {
@@ -204,23 +208,26 @@ fn end_check(
                 share_pct: 100.0 * share,
             });
         }
-        let (mut n, mut out) = (0usize, 0usize);
+        let (mut n, mut out, mut empty) = (0usize, 0usize, 0usize);
         for k in samples(st.nj, stations, &near) {
             n += 1;
             out += outside(k) as usize;
+            empty += !has_depth(k) as usize;
         }
-        // The back seen again past the missing stations, within the lattice: a hole.
-        let hole = beyond[run..].iter().any(|&i| covered[i]);
+        // No depth at all there (not the wall, not something in front), and the back seen
+        // again close past it: a hole.
+        let again = &beyond[run..(run + 2 * reach).min(beyond.len())];
+        let hole = 2 * empty > n && again.iter().any(|&i| covered[i]);
         return Some(Error::EndAtEdge {
             which,
             beyond_m,
             end_margin_m,
             edge: if 2 * out > n {
-                "the image's border"
+                END_AT_IMAGE_BORDER
             } else if hole {
-                crate::error::HOLE
+                END_AT_HOLE
             } else {
-                "the back's edge"
+                END_AT_BACKS_EDGE
             },
         });
     }
@@ -471,10 +478,23 @@ mod tests {
             _ => panic!("{err}"),
         }
         assert!(err.to_string().contains("0.012 m past each end"), "{err}");
-        // With the lattice's margin shorter than the pad, the check judges (and names) the
-        // margin's length.
+        // A pad wider than the lattice's margin is refused as a setting; an end margin set
+        // wider is judged (and named) over the margin's length.
         let mut short = wide;
         short.surface.margin_m = 0.01;
+        let err = plan_surface_stroke(&view, &k, &path, &short, None).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                Error::InvalidParameter {
+                    name: "pad_radius_m",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        short.pad_radius_m = 0.005;
+        short.surface.end_margin_m = 0.012;
         match plan_surface_stroke(&view, &k, &path, &short, None).unwrap_err() {
             Error::EndAtEdge { end_margin_m, .. } => assert_eq!(end_margin_m, 0.01),
             err => panic!("{err}"),
@@ -488,16 +508,16 @@ mod tests {
 
     #[test]
     fn a_hole_at_an_end_is_named_a_hole_not_the_backs_edge() {
-        // The back fills the view; a hole across the image from `from_mm` to `to_mm` past the
-        // path's end (negative: before it), the back seen beyond.
-        let hole = |from_mm: f64, to_mm: f64| {
+        // The back fills the view; a strip across the image from `from_mm` to `to_mm` past
+        // the path's end (negative: before it) reads `depth_m` (0: no depth), the back beyond.
+        let strip = |from_mm: f64, to_mm: f64, depth_m: f32| {
             let (k, _, path) = back_above(200, 20.0);
             let px_per_mm = k.fy / 0.6 / 1000.0;
             let end_v = path[1][1];
             let d = Array2::from_shape_fn((k.height, k.width), |(v, _)| {
                 let past_mm = (v as f64 - end_v) / px_per_mm;
                 if past_mm >= from_mm && past_mm <= to_mm {
-                    0.0f32
+                    depth_m
                 } else {
                     0.6
                 }
@@ -505,11 +525,12 @@ mod tests {
             let view = DepthView::Metres(d.view());
             plan_surface_stroke(&view, &k, &path, &SurfacePlanConfig::default(), None)
         };
+        let hole = |from_mm: f64, to_mm: f64| strip(from_mm, to_mm, 0.0);
         let err = hole(-3.0, 6.0).unwrap_err();
         match err {
             Error::EndAtEdge {
                 which: "end",
-                edge: crate::error::HOLE,
+                edge: crate::error::END_AT_HOLE,
                 beyond_m,
                 ..
             } => assert!(beyond_m <= 0.0, "{err}"),
@@ -522,13 +543,38 @@ mod tests {
         // The back 2 mm on past the end, then a 6 mm hole.
         let err = hole(2.0, 8.0).unwrap_err();
         assert!(
-            matches!(err, Error::EndAtEdge { edge: crate::error::HOLE, beyond_m, .. } if beyond_m > 0.0),
+            matches!(err, Error::EndAtEdge { edge: crate::error::END_AT_HOLE, beyond_m, .. } if beyond_m > 0.0),
             "{err}"
         );
         assert!(
             err.to_string().contains("m before a hole in the depth"),
             "{err}"
         );
+        // Right at the hole's edge.
+        let err = hole(0.5, 6.0).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("lies at the edge of a hole in the depth"),
+            "{err}"
+        );
+        // Something 4 cm in front of the back there is not a hole, nor is the wall with the
+        // back seen again beyond it, nor a hole wider than twice the margin: the back's edge.
+        for err in [
+            strip(2.0, 8.0, 0.56).unwrap_err(),
+            strip(2.0, 8.0, 1.6).unwrap_err(),
+            hole(2.0, 25.0).unwrap_err(),
+        ] {
+            assert!(
+                matches!(
+                    err,
+                    Error::EndAtEdge {
+                        edge: END_AT_BACKS_EDGE,
+                        ..
+                    }
+                ),
+                "{err}"
+            );
+        }
         // A hole farther out than the pad's radius is not the end's concern.
         hole(8.0, 10.0).unwrap();
     }
