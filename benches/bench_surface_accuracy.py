@@ -385,6 +385,12 @@ def run_isolated(
     return cases, failed
 
 
+def camera_drops(drop_m: float) -> tuple[float, ...]:
+    """The cameras measured: level with the stroke's middle and ``drop_m`` below it, each
+    once (``--drop 0``: the level camera alone)."""
+    return (0.0,) if drop_m == 0.0 else (0.0, drop_m)
+
+
 def table(cases: list[Case]) -> list[dict[str, Any]]:
     """Per frame kind × stroke × camera: mean and max θ_error over all waypoints of all
     bodies, per method; the worst body's mean; the share of waypoints refused."""
@@ -527,7 +533,7 @@ def main() -> int:
         for d in draw_population(args.anny, args.anny_seed):
             specs.append((d.spec, f"anny{args.anny_seed}_{d.body_id}_{d.posture}"))
     specs += [(spec, spec) for spec in args.body]
-    drops_m = (0.0,) if args.drop == 0.0 else (0.0, args.drop)  # each camera once
+    drops_m = camera_drops(args.drop)
     print(
         f"{len(specs)} bodies; load {os.getloadavg()[0]:.1f}; camera {args.distance:.2f} m, "
         f"drop {' and '.join(f'{d:.2f}' for d in drops_m)} m; roll {args.roll_deg:g}°; "

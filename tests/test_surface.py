@@ -415,6 +415,8 @@ def test_the_accuracy_bench_keeps_the_reason_a_plan_was_refused():
     )
     assert np.isnan(errs["surface"]).all()
     assert "holds no depth at all" in refused["surface"], refused
+    # --drop 0 measures the level camera once, not twice
+    assert h.camera_drops(0.0) == (0.0,) and h.camera_drops(0.2) == (0.0, 0.2)
 
 
 def test_the_accuracy_bench_caches_each_configuration_apart(tmp_path):
