@@ -149,7 +149,8 @@ def plan_stroke(
     ``min_bend_radius_m`` > 0), and one that runs nearer than ``edge_margin_m`` to the back's
     edge on either side (the pad would overhang it) or ends on it or before a hole (the back
     seen, unbroken, for less than the pad's radius beyond an end: ``pad_radius_m``, and 5 mm
-    at least; checked while ``edge_margin_m`` > 0), and a frame
+    at least; checked while ``edge_margin_m`` > 0, when ``pad_radius_m`` may not exceed
+    ``margin_m``), and a frame
     whose fit leaves a residual scale above ``max_noise_m`` (far noisier than a depth camera).
     ``"cubic"`` follows the robust cubic fit of the profile (the paper); ``"linear"`` is the
     straight chord between the same end points at one orientation (``lateral`` and ``band_px``
