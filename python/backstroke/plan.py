@@ -150,8 +150,8 @@ def plan_stroke(
     edge on either side (the pad would overhang it) or ends on it or before a hole (the back
     seen, unbroken, for less than the pad's radius beyond an end: ``pad_radius_m``, and 5 mm
     at least; checked while ``edge_margin_m`` > 0, when ``pad_radius_m`` may not exceed
-    ``margin_m``), and a frame
-    whose fit leaves a residual scale above ``max_noise_m`` (far noisier than a depth camera).
+    ``margin_m``), and a frame whose fit leaves a residual scale above ``max_noise_m`` (far
+    noisier than a depth camera).
     ``"cubic"`` follows the robust cubic fit of the profile (the paper); ``"linear"`` is the
     straight chord between the same end points at one orientation (``lateral`` and ``band_px``
     apply to these two only; no ``via``). ``lateral``: ``"constant"`` holds the across-stroke

@@ -29,8 +29,9 @@ pub(super) struct Stations<'a> {
 
 /// Refuses a fit that does not cover the path, with the reason; else the longest stretch of
 /// the path without inliers near it (metres). `has_depth(k)`: lattice sample `k` holds depth
-/// (of any region), `outside(k)`: it lies outside the image; `weight[k]`: its pixel's weight in the fit; `vetoed[k]`: the self-filter's
-/// veto (empty without one); `total`: the lattice's samples (reported when none is an inlier).
+/// (of any region), `outside(k)`: it lies outside the image; `weight[k]`: its pixel's weight
+/// in the fit; `vetoed[k]`: the self-filter's veto (empty without one); `total`: the
+/// lattice's samples (reported when none is an inlier).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn check(
     st: &Stations<'_>,
@@ -120,23 +121,21 @@ pub(super) fn check(
     if max_gap_m > config.max_gap_m {
         return Err(arm_gap(max_gap_m, stations));
     }
-    match end_check(st, &covered, weight, vetoed, has_depth, outside, config) {
+    match end_check(st, &covered, weight, vetoed, has_depth, outside, config)
+        .or_else(|| edge_check(st, weight, vetoed, config))
+    {
         Some(e) => Err(e),
-        None => match edge_check(st, weight, vetoed, config) {
-            Some(e) => Err(e),
-            None => Ok(max_gap_m),
-        },
+        None => Ok(max_gap_m),
     }
 }
 
 /// [`SurfaceConfig::end_margin_m`]'s default: how far the back must go on beyond each end of
 /// the path (metres; with the side check, on when `edge_margin_m > 0`): the default pad
-/// radius, over which the tool's normal at the end
-/// is averaged. At an end on the body's silhouette that disc reaches past the data onto the
-/// extrapolated surface, where the back is seen at a grazing angle: 30 cm strokes across
-/// narrow upper backs, whose ends lay 2–5 mm inside the silhouette, ended 0.9–1.1° off the
-/// mesh's normal on exact depth and 1.9–2.4° on 8 frames (README, "An end on the body's
-/// edge").
+/// radius, over which the tool's normal at the end is averaged. At an end on the body's
+/// silhouette that disc reaches past the data onto the extrapolated surface, where the back
+/// is seen at a grazing angle: 30 cm strokes across narrow upper backs, whose ends lay 2–5 mm
+/// inside the silhouette, ended 0.9–1.1° off the mesh's normal on exact depth and 1.9–2.4° on
+/// 8 frames (README, "An end on the body's edge").
 pub const END_MARGIN_M: f64 = 0.005;
 
 /// Beyond each end of the path the back must go on for `end_margin_m`: the stations
@@ -193,13 +192,14 @@ fn end_check(
         } else {
             run as f64 * st.m_per_station
         };
-        let missing: Vec<usize> = outward[run..]
-            .iter()
-            .chain(&inward[..if past_data { short } else { 0 }])
-            .copied()
-            .collect();
-        let (lo, hi) = (missing.iter().min()?, missing.iter().max()?);
-        let stations = *lo..*hi + 1;
+        // The stations missing: past the end, and for an end past the data, up to it.
+        let missing = || {
+            outward[run..]
+                .iter()
+                .chain(&inward[..if past_data { short } else { 0 }])
+                .copied()
+        };
+        let stations = missing().min()?..missing().max()? + 1;
         if let Some(share) = arm_share(vetoed, weight, st.nj, stations.clone(), &near) {
             return Some(Error::ArmInView {
                 at_m,
